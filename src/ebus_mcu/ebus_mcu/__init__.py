@@ -1,0 +1,1 @@
+"""Motor control unit: torque envelope, battery limits, CAN status; and the MCU node."""

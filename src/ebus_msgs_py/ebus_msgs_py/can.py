@@ -1,0 +1,222 @@
+"""The CAN matrix: frames of ebus.dbc, strict E2E-protected codecs, and the ROS wire format.
+
+On the ROS wire a frame is its Linux SocketCAN ``struct can_frame``: 16 bytes, little-endian u32
+CAN ID (bit 31 set for extended IDs), u8 data length, 3 pad bytes, 8 data bytes. Several frames
+travel in one std_msgs/UInt8MultiArray by concatenation (``data`` is N * 16 bytes); see
+``topics.py`` for why each sender has its own topic.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+
+import cantools
+import cantools.database
+
+from ebus_msgs_py.e2e import COUNTER_MODULO, E2EChecker, protect
+
+DBC_FILE = "ebus.dbc"
+CAN_FRAME_SIZE = 16
+CAN_EFF_FLAG = 0x80000000
+CAN_EFF_MASK = 0x1FFFFFFF
+_CAN_FRAME = struct.Struct("<IB3x8s")
+E2E_SIGNALS = ("CRC", "AliveCounter")
+
+
+class CanEncodeError(ValueError):
+    """A value cannot be sent: names the frame, the signal, the value and the bound."""
+
+
+class CanDecodeError(ValueError):
+    """Received bytes are not a frame of the matrix (unknown ID, wrong length)."""
+
+
+def dbc_path() -> str:
+    """Filesystem path of the packaged DBC (for users' CAN tools)."""
+    return str(resources.files("ebus_msgs_py").joinpath(DBC_FILE))
+
+
+@cache
+def load_database() -> cantools.database.can.Database:
+    """The DBC as a plain cantools database."""
+    return cantools.database.load_file(dbc_path(), strict=True)
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    """One signal's physical range and scaling, as the DBC states it."""
+
+    name: str
+    minimum: float
+    maximum: float
+    scale: float
+    offset: float
+    unit: str
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """One frame of the matrix."""
+
+    name: str
+    frame_id: int
+    sender: str
+    receivers: tuple[str, ...]
+    cycle_time_s: float
+    data_id: int
+    length: int
+    signals: Mapping[str, SignalSpec]
+
+    @property
+    def is_extended(self) -> bool:
+        return self.frame_id > 0x7FF
+
+    def timeout_s(self, missed_cycles: int = 3) -> float:
+        """Receiver timeout: ``missed_cycles`` cycles without a frame (DESIGN section 3)."""
+        return missed_cycles * self.cycle_time_s
+
+
+class CanMatrix:
+    """Strict codec for every frame of the DBC, with E2E protection."""
+
+    def __init__(self, db: cantools.database.can.Database | None = None) -> None:
+        self.db = db if db is not None else load_database()
+        frames = {}
+        for msg in self.db.messages:
+            receivers = sorted({r for s in msg.signals for r in s.receivers})
+            attrs = msg.dbc.attributes if msg.dbc else {}
+            signals = {
+                s.name: SignalSpec(
+                    s.name,
+                    float(s.minimum),
+                    float(s.maximum),
+                    float(s.scale),
+                    float(s.offset),
+                    s.unit or "",
+                )
+                for s in msg.signals
+            }
+            frames[msg.name] = FrameSpec(
+                name=msg.name,
+                frame_id=msg.frame_id,
+                sender=msg.senders[0],
+                receivers=tuple(receivers),
+                cycle_time_s=msg.cycle_time / 1000.0,
+                data_id=int(attrs["E2EDataID"].value),
+                length=msg.length,
+                signals=signals,
+            )
+        self.frames: dict[str, FrameSpec] = frames
+        self._by_id = {f.frame_id: f for f in frames.values()}
+        self._messages = {m.name: m for m in self.db.messages}
+
+    def frame(self, name: str) -> FrameSpec:
+        try:
+            return self.frames[name]
+        except KeyError:
+            raise KeyError(f"unknown CAN frame {name!r}; known: {sorted(self.frames)}") from None
+
+    def by_id(self, frame_id: int) -> FrameSpec:
+        try:
+            return self._by_id[frame_id]
+        except KeyError:
+            raise CanDecodeError(f"unknown CAN ID 0x{frame_id:X}") from None
+
+    def sent_by(self, node: str) -> tuple[FrameSpec, ...]:
+        return tuple(f for f in self.frames.values() if f.sender == node)
+
+    def received_by(self, node: str) -> tuple[FrameSpec, ...]:
+        return tuple(f for f in self.frames.values() if node in f.receivers)
+
+    def encode(self, name: str, values: Mapping[str, float], counter: int) -> bytes:
+        """Encode the application signals of frame ``name`` and E2E-protect it.
+
+        ``values`` holds every signal but CRC and AliveCounter, in physical units. Out-of-range,
+        NaN or infinite values raise `CanEncodeError` naming frame, signal, value and bound; the
+        value is quantised by the DBC scaling (what a real receiver would see).
+        """
+        spec = self.frame(name)
+        full = {"CRC": 0, "AliveCounter": counter % COUNTER_MODULO}
+        for sig_name, sig in spec.signals.items():
+            if sig_name in E2E_SIGNALS:
+                continue
+            if sig_name not in values:
+                raise CanEncodeError(f"{name}.{sig_name}: missing value")
+            v = values[sig_name]
+            fv = float(v)
+            if not math.isfinite(fv):
+                raise CanEncodeError(f"{name}.{sig_name}: value {v!r} is not finite")
+            if fv < sig.minimum or fv > sig.maximum:
+                raise CanEncodeError(
+                    f"{name}.{sig_name}: value {fv:g} {sig.unit} outside "
+                    f"[{sig.minimum:g}, {sig.maximum:g}]"
+                )
+            full[sig_name] = fv
+        extra = set(values) - set(spec.signals)
+        if extra:
+            raise CanEncodeError(f"{name}: unknown signal(s) {sorted(extra)}")
+        try:
+            data = bytearray(self._messages[name].encode(full, scaling=True, strict=True))
+        except (cantools.database.EncodeError, OverflowError, ValueError) as exc:
+            raise CanEncodeError(f"{name}: {exc}") from exc
+        protect(spec.data_id, data, counter)
+        return bytes(data)
+
+    def decode(self, frame_id: int, data: bytes) -> tuple[FrameSpec, dict[str, float]]:
+        """Decode a frame's payload into physical values (CRC and AliveCounter included)."""
+        spec = self.by_id(frame_id)
+        if len(data) != spec.length:
+            raise CanDecodeError(
+                f"{spec.name}: payload is {len(data)} bytes, the DBC says {spec.length}"
+            )
+        values = self._messages[spec.name].decode(
+            data, decode_choices=False, scaling=True, allow_truncated=False
+        )
+        return spec, {k: float(v) for k, v in values.items()}
+
+    def checker(self, name: str, missed_cycles: int = 3, max_counter_gap: int = 1) -> E2EChecker:
+        """A receiver-side E2E checker for frame ``name`` with the DESIGN timeout."""
+        spec = self.frame(name)
+        return E2EChecker(
+            data_id=spec.data_id,
+            timeout_ns=round(spec.timeout_s(missed_cycles) * 1e9),
+            max_counter_gap=max_counter_gap,
+        )
+
+
+@cache
+def matrix() -> CanMatrix:
+    """The shared, immutable CAN matrix of ebus.dbc."""
+    return CanMatrix()
+
+
+def pack_can_frame(frame_id: int, data: bytes, extended: bool | None = None) -> bytes:
+    """One SocketCAN ``struct can_frame`` (16 bytes)."""
+    if len(data) > 8:
+        raise CanEncodeError(f"CAN 0x{frame_id:X}: classic CAN carries at most 8 bytes")
+    if extended is None:
+        extended = frame_id > 0x7FF
+    raw_id = (frame_id & CAN_EFF_MASK) | (CAN_EFF_FLAG if extended else 0)
+    return _CAN_FRAME.pack(raw_id, len(data), bytes(data).ljust(8, b"\0"))
+
+
+def pack_can_frames(frames: Iterable[tuple[int, bytes]]) -> bytes:
+    """Concatenate several frames for one UInt8MultiArray message."""
+    return b"".join(pack_can_frame(fid, data) for fid, data in frames)
+
+
+def unpack_can_frames(buf: bytes | bytearray | memoryview) -> Iterator[tuple[int, bytes]]:
+    """Split N * 16 bytes into (CAN ID, payload) pairs; raises on a partial frame."""
+    buf = bytes(buf)
+    if len(buf) % CAN_FRAME_SIZE:
+        raise CanDecodeError(f"CAN buffer of {len(buf)} bytes is not a multiple of 16")
+    for off in range(0, len(buf), CAN_FRAME_SIZE):
+        raw_id, dlc, data = _CAN_FRAME.unpack_from(buf, off)
+        if dlc > 8:
+            raise CanDecodeError(f"CAN frame with length {dlc} > 8")
+        yield raw_id & CAN_EFF_MASK, data[:dlc]

@@ -1,0 +1,197 @@
+"""A node's view of the CAN bus: what it transmits each cycle and what it has received.
+
+Pure Python (no rclpy): the ECU nodes, the plant's BMS and the batch engine all use these two
+classes, so the graph and the batch engine put the very same bytes on the bus.
+
+`CanTransmitter` builds one bus cycle of a sender: the frames due in cycle ``n`` by their DBC
+cycle time, E2E protected with per-frame alive counters, after scenario faults (drop, corrupt,
+delay) that act on the wire like a faulty harness would. `CanReceiver` unpacks cycles, checks
+every frame with its E2E checker and keeps the latest valid values with their status.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+from ebus_msgs_py.can import (
+    CanDecodeError,
+    CanMatrix,
+    FrameSpec,
+    matrix,
+    pack_can_frames,
+    unpack_can_frames,
+)
+from ebus_msgs_py.e2e import E2EChecker, E2EStatus
+from ebus_msgs_py.topics import CYCLE_NS, CYCLE_S
+
+
+@dataclass(frozen=True)
+class FrameFault:
+    """One wire fault on the frames of one sender (scenario ``faults`` entry).
+
+    kind: ``frame_drop`` (lose the frame with ``probability``), ``frame_corrupt`` (flip one payload
+    bit with ``probability``; the E2E CRC then fails), ``frame_delay`` (deliver ``delay_s`` late).
+    ``frame`` is a frame name or ``all``. ``at_s`` is when the fault starts (default 0).
+    """
+
+    kind: str
+    frame: str = "all"
+    probability: float = 1.0
+    seed: int = 0
+    delay_s: float = 0.0
+    at_s: float = 0.0
+
+    def applies_to(self, name: str) -> bool:
+        return self.frame in ("all", name)
+
+
+def due(spec: FrameSpec, cycle: int) -> bool:
+    """Whether a frame with the DBC cycle time is sent in bus cycle ``cycle`` (10 ms base)."""
+    every = max(1, round(spec.cycle_time_s / CYCLE_S))
+    return cycle % every == 0
+
+
+@dataclass
+class CanTransmitter:
+    """The transmit side of one DBC node (VCU, BCU, MCU or BMS)."""
+
+    sender: str
+    faults: Sequence[FrameFault] = ()
+    can: CanMatrix = field(default_factory=matrix)
+    counters: dict[str, int] = field(default_factory=dict)
+    sent: int = 0
+    dropped: int = 0
+    corrupted: int = 0
+    _delayed: list[tuple[int, int, bytes]] = field(default_factory=list)
+    _rngs: dict[int, random.Random] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.frames = self.can.sent_by(self.sender)
+        if not self.frames:
+            raise ValueError(f"{self.sender!r} sends no frame in the DBC")
+        names = {f.name for f in self.frames}
+        for i, fault in enumerate(self.faults):
+            if fault.frame != "all" and fault.frame not in names:
+                raise ValueError(f"fault {fault.kind}: {self.sender} does not send {fault.frame!r}")
+            self._rngs[i] = random.Random(fault.seed)
+
+    def due_frames(self, cycle: int) -> tuple[FrameSpec, ...]:
+        return tuple(f for f in self.frames if due(f, cycle))
+
+    def cycle(self, cycle: int, values: Mapping[str, Mapping[str, float]]) -> bytes:
+        """The bytes of bus cycle ``cycle``: every due frame encoded from ``values[name]``.
+
+        Raises CanEncodeError (naming the signal) on an out-of-range value: nothing is sent.
+        """
+        out: list[tuple[int, bytes]] = []
+        t_s = cycle * CYCLE_S
+        encoded = []
+        for spec in self.due_frames(cycle):
+            counter = self.counters.get(spec.name, 0)
+            encoded.append((spec, self.can.encode(spec.name, values[spec.name], counter)))
+        for spec, data in encoded:
+            self.counters[spec.name] = (self.counters.get(spec.name, 0) + 1) % 16
+            data = self._apply_faults(spec, data, cycle, t_s)
+            if data is not None:
+                out.append((spec.frame_id, data))
+        # delayed frames whose time has come
+        ready = [d for d in self._delayed if d[0] <= cycle]
+        self._delayed = [d for d in self._delayed if d[0] > cycle]
+        out.extend((fid, data) for _, fid, data in ready)
+        self.sent += len(out)
+        return pack_can_frames(out)
+
+    def _apply_faults(self, spec: FrameSpec, data: bytes, cycle: int, t_s: float) -> bytes | None:
+        for i, fault in enumerate(self.faults):
+            if not fault.applies_to(spec.name) or t_s < fault.at_s:
+                continue
+            rng = self._rngs[i]
+            if fault.kind == "frame_drop" and rng.random() < fault.probability:
+                self.dropped += 1
+                return None
+            if fault.kind == "frame_corrupt" and rng.random() < fault.probability:
+                b = bytearray(data)
+                bit = rng.randrange(8, 8 * len(b))  # a payload bit, not the CRC byte
+                b[bit // 8] ^= 1 << (bit % 8)
+                self.corrupted += 1
+                data = bytes(b)
+            if fault.kind == "frame_delay" and fault.delay_s > 0:
+                lag = max(1, round(fault.delay_s / CYCLE_S))
+                self._delayed.append((cycle + lag, spec.frame_id, data))
+                return None
+        return data
+
+
+@dataclass
+class RxFrame:
+    """Latest state of one received frame."""
+
+    spec: FrameSpec
+    checker: E2EChecker
+    values: dict[str, float] | None = None  # last values that passed E2E
+    status: E2EStatus = E2EStatus.NO_DATA
+    errors: int = 0
+
+    @property
+    def valid(self) -> bool:
+        return self.status is E2EStatus.OK
+
+
+@dataclass
+class CanReceiver:
+    """The receive side of one DBC node: E2E-checked latest values of every frame it listens to."""
+
+    receiver: str
+    can: CanMatrix = field(default_factory=matrix)
+    missed_cycles: int = 3
+    max_counter_gap: int = 1
+    unknown: int = 0
+
+    def __post_init__(self) -> None:
+        self.frames: dict[str, RxFrame] = {
+            f.name: RxFrame(f, self.can.checker(f.name, self.missed_cycles, self.max_counter_gap))
+            for f in self.can.received_by(self.receiver)
+        }
+        self._by_id = {rx.spec.frame_id: rx for rx in self.frames.values()}
+
+    def senders(self) -> tuple[str, ...]:
+        return tuple(sorted({rx.spec.sender for rx in self.frames.values()}))
+
+    def receive(self, buf: bytes | bytearray | Iterable[int], now_ns: int) -> None:
+        """Take one bus-cycle message (N * 16 bytes) received at ``now_ns``."""
+        try:
+            frames = list(unpack_can_frames(bytes(buf)))
+        except CanDecodeError:
+            self.unknown += 1
+            return
+        for frame_id, data in frames:
+            rx = self._by_id.get(frame_id)
+            if rx is None:
+                continue  # a frame this node does not listen to: normal on a shared bus
+            verdict = rx.checker.check(data, now_ns)
+            if verdict is E2EStatus.OK:
+                try:
+                    rx.values = self.can.decode(frame_id, data)[1]
+                except (CanDecodeError, ValueError):
+                    verdict = rx.checker.status = E2EStatus.BAD_CRC
+            if verdict is not E2EStatus.OK:
+                rx.errors += 1
+            rx.status = verdict
+
+    def poll(self, now_ns: int) -> None:
+        """Update timeouts at ``now_ns`` (call once per cycle before reading)."""
+        for rx in self.frames.values():
+            status = rx.checker.poll(now_ns)
+            if status is E2EStatus.TIMEOUT and rx.status is not E2EStatus.TIMEOUT:
+                rx.errors += 1
+            rx.status = status
+
+    def __getitem__(self, name: str) -> RxFrame:
+        return self.frames[name]
+
+
+def cycle_of(t_ns: int) -> int:
+    """Bus cycle index of a time stamp (cycles start at t = 0)."""
+    return t_ns // CYCLE_NS

@@ -1,0 +1,1 @@
+"""Vehicle control unit: driver brake demand, regen allowance, modes; and the VCU node."""

@@ -1,0 +1,90 @@
+"""Shared fixtures: ROS isolation per test process and per test, and spin helpers.
+
+Each pytest process reserves its own ROS_DOMAIN_ID (a lock file per ID, so parallel processes,
+such as pytest-xdist workers or two CI jobs, never share one) and restricts discovery to
+localhost. Every node test gets a fresh rclpy Context and an executor bound to it.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+_LOCK_DIR = Path(tempfile.gettempdir()) / "ebus_abs_domains"
+_DOMAIN_RANGE = range(110, 230)  # valid single-host ROS 2 domain IDs, clear of the default 0
+_lock_handle = None
+
+
+def reserve_domain_id() -> int:
+    """Reserve a ROS domain ID for this process; held until the process exits."""
+    global _lock_handle
+    _LOCK_DIR.mkdir(exist_ok=True)
+    start = os.getpid() % len(_DOMAIN_RANGE)
+    for i in range(len(_DOMAIN_RANGE)):
+        domain = _DOMAIN_RANGE[(start + i) % len(_DOMAIN_RANGE)]
+        fh = open(_LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 (held for process life)
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        _lock_handle = fh
+        return domain
+    raise RuntimeError("no free ROS domain ID for this test process")
+
+
+DOMAIN_ID = reserve_domain_id()
+os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
+
+@pytest.fixture
+def ros_context() -> Iterator[object]:
+    """A fresh rclpy Context on this process's domain, shut down after the test."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def executor(ros_context) -> Iterator[object]:
+    """A single-threaded executor bound to the test's context; nodes added to it are destroyed."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=ros_context)
+    try:
+        yield ex
+    finally:
+        for node in list(ex.get_nodes()):
+            ex.remove_node(node)
+            node.destroy_node()
+        ex.shutdown()
+
+
+def spin_until(executor, predicate: Callable[[], bool], timeout_s: float = 5.0) -> bool:
+    """Spin ``executor`` until ``predicate()`` holds or ``timeout_s`` passes; returns predicate()."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return predicate()
+        executor.spin_once(timeout_sec=0.01)
+    return True
+
+
+@pytest.fixture
+def spin() -> Callable[..., bool]:
+    """The spin_until helper as a fixture: ``spin(executor, predicate, timeout_s)``."""
+    return spin_until
