@@ -362,3 +362,24 @@ def markdown_table() -> str:
             f"| {t.units} | {qos} |"
         )
     return "\n".join(rows) + "\n"
+
+
+# Named handles: code outside this package uses these, never a topic-name literal.
+CLOCK = topic("/clock")
+CAN_VCU = topic("/can/vcu_tx")
+CAN_BCU = topic("/can/bcu_tx")
+CAN_MCU = topic("/can/mcu_tx")
+CAN_BMS = topic("/can/bms_tx")
+IO_WHEEL_SPEED = topic("/io/wheel_speed")
+IO_BRAKE_PRESSURE = topic("/io/brake_pressure")
+IO_IMU = topic("/io/imu")
+IO_PEDAL = topic("/io/pedal")
+IO_MOTOR = topic("/io/motor")
+IO_VALVE_CMD = topic("/io/valve_cmd")
+IO_MOTOR_TORQUE_CMD = topic("/io/motor_torque_cmd")
+PLANT_ODOM = topic("/plant/odom")
+PLANT_WHEELS = topic("/plant/wheels")
+PLANT_TYRES = topic("/plant/tyres")
+PLANT_BRAKES = topic("/plant/brakes")
+PLANT_POWERTRAIN = topic("/plant/powertrain")
+DIAGNOSTICS = topic("/diagnostics")
