@@ -12,6 +12,14 @@ Not a node of its own: a subclass names its DBC node, its /io inputs and outputs
   ``stop_at_s`` (node_stop: from then on the ECU is dead; in lockstep it keeps answering the
   cycle with de-energised outputs and an empty bus cycle so the simulator can go on);
 - /diagnostics every 100 cycles: cycles, rejected inputs, E2E errors, deadline misses, jitter.
+
+Keep subclasses thin, and keep the message-independent part of a cycle out of them: each ECU
+package has a pure application layer ``ebus_<ecu>/app.py`` (no rclpy) with a class, e.g.
+``BcuApp(params)``, whose ``cycle(n, t_ns, inputs, rx) -> (outputs, frames)`` takes plain input
+values (floats/tuples parsed from the /io messages) and the CanReceiver, runs the pure law, and
+returns plain output values plus the frame signal dicts. The node only converts messages to
+those values and back; the batch engine (ebus_sim) calls the very same ``cycle`` without ROS, so
+graph and batch runs give the same numbers.
 """
 
 from __future__ import annotations

@@ -43,12 +43,14 @@ VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST = 1, 0, -1
 CYCLE_S = 0.01
 CYCLE_NS = 10_000_000
 
-#: Reliable, keep-last 200: nothing is lost between live nodes or to a recorder started first.
+#: Reliable, transient-local, keep-last 200: nothing is lost between live nodes or to a recorder,
+#: and a subscriber that matches late (discovery takes 0.1-0.5 s across processes) still gets the
+#: first cycles, so lockstep start-up needs no handshake: every node just waits for its inputs.
 QOS_DATA = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=200,
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 #: /clock publisher: reliable so a lockstep follower sees every tick; best-effort readers match.
 QOS_CLOCK = QoSProfile(

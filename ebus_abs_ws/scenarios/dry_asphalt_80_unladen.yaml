@@ -1,0 +1,7 @@
+name: dry_asphalt_80_unladen
+description: "Emergency stop, full pedal step, unladen bus, 80 km/h on dry asphalt."
+vehicle: {load: unladen}
+initial_speed_kmh: 80
+road: {surface: dry_asphalt}
+driver: {brake_at_s: 0.5, pedal: 1.0, pedal_rise_s: 0.15, steering: none}
+duration_s: 14

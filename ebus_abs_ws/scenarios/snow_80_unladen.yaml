@@ -1,0 +1,7 @@
+name: snow_80_unladen
+description: "Emergency stop, full pedal step, unladen bus, 80 km/h on snow."
+vehicle: {load: unladen}
+initial_speed_kmh: 80
+road: {surface: snow}
+driver: {brake_at_s: 0.5, pedal: 1.0, pedal_rise_s: 0.15, steering: none}
+duration_s: 22

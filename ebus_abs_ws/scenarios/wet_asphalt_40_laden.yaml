@@ -1,0 +1,7 @@
+name: wet_asphalt_40_laden
+description: "Emergency stop, full pedal step, laden bus, 40 km/h on wet asphalt."
+vehicle: {load: laden}
+initial_speed_kmh: 40
+road: {surface: wet_asphalt}
+driver: {brake_at_s: 0.5, pedal: 1.0, pedal_rise_s: 0.15, steering: none}
+duration_s: 8

@@ -1,0 +1,7 @@
+name: wet_asphalt_50_unladen
+description: "Emergency stop, full pedal step, unladen bus, 50 km/h on wet asphalt."
+vehicle: {load: unladen}
+initial_speed_kmh: 50
+road: {surface: wet_asphalt}
+driver: {brake_at_s: 0.5, pedal: 1.0, pedal_rise_s: 0.15, steering: none}
+duration_s: 10

@@ -1,0 +1,252 @@
+"""The scenario file: a user contract (DESIGN section 7). Exactly these keys; unknown keys refused.
+
+A scenario is validated completely before anything starts; `ScenarioError` names the offending
+key (as a dotted path) and what is wrong with it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+SURFACES = (
+    "dry_asphalt",
+    "wet_asphalt",
+    "dry_concrete",
+    "dry_cobblestone",
+    "wet_cobblestone",
+    "snow",
+    "ice",
+)
+STRATEGIES = ("proposed", "friction_only", "regen_only", "no_abs", "proposed_plus")
+ECU_NODES = ("bcu", "mcu", "vcu")
+Surface = Literal[SURFACES]
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message names the key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Vehicle(_Strict):
+    load: Literal["laden", "unladen"] = "laden"
+
+
+class Split(_Strict):
+    left: Surface
+    right: Surface
+
+
+class Transition(_Strict):
+    first: Surface
+    second: Surface
+    at_m: float = Field(gt=0, le=1000)
+
+
+class Road(_Strict):
+    surface: Surface | None = None
+    split: Split | None = None
+    transition: Transition | None = None
+
+    @model_validator(mode="after")
+    def exactly_one(self) -> Road:
+        given = [k for k in ("surface", "split", "transition") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                f"give exactly one of surface, split, transition (got {given or 'none'})"
+            )
+        return self
+
+    def spec(self) -> dict[str, Any]:
+        """The plain mapping the plant's road_from_spec takes."""
+        return self.model_dump(exclude_none=True)
+
+    def surfaces(self) -> tuple[str, ...]:
+        if self.surface:
+            return (self.surface,)
+        if self.split:
+            return (self.split.left, self.split.right)
+        return (self.transition.first, self.transition.second)
+
+
+class Driver(_Strict):
+    brake_at_s: float = Field(0.5, ge=0, le=60)
+    pedal: float = Field(1.0, ge=0, le=1)
+    pedal_rise_s: float = Field(0.15, ge=0, le=10)
+    steering: Literal["none", "lane_keep"] = "none"
+
+
+class NodeStop(_Strict):
+    kind: Literal["node_stop"]
+    node: Literal[ECU_NODES]
+    at_s: float = Field(ge=0)
+
+
+class FrameDrop(_Strict):
+    kind: Literal["frame_drop"]
+    frame: str = "all"
+    probability: float = Field(1.0, ge=0, le=1)
+    seed: int = 0
+    at_s: float = Field(0.0, ge=0)
+
+
+class FrameDelay(_Strict):
+    kind: Literal["frame_delay"]
+    frame: str
+    delay_s: float = Field(gt=0, le=1)
+    at_s: float = Field(0.0, ge=0)
+
+
+class FrameCorrupt(_Strict):
+    kind: Literal["frame_corrupt"]
+    frame: str = "all"
+    probability: float = Field(1.0, ge=0, le=1)
+    seed: int = 0
+    at_s: float = Field(0.0, ge=0)
+
+
+class SensorStuck(_Strict):
+    kind: Literal["sensor_stuck"]
+    wheel: Literal["fl", "fr", "rl", "rr"]
+    at_s: float = Field(ge=0)
+
+
+Fault = Annotated[
+    NodeStop | FrameDrop | FrameDelay | FrameCorrupt | SensorStuck, Field(discriminator="kind")
+]
+
+
+class Scenario(_Strict):
+    name: str | None = None
+    description: str = ""
+    vehicle: Vehicle = Vehicle()
+    initial_speed_kmh: float = Field(gt=0, le=120)
+    road: Road
+    driver: Driver = Driver()
+    duration_s: float = Field(12.0, gt=0, le=120)
+    strategy: Literal[STRATEGIES] = "proposed"
+    faults: tuple[Fault, ...] = ()
+
+    @model_validator(mode="after")
+    def frames_exist(self) -> Scenario:
+        from ebus_msgs_py.can import matrix
+
+        known = set(matrix().frames)
+        for i, f in enumerate(self.faults):
+            frame = getattr(f, "frame", None)
+            if frame is not None and frame != "all" and frame not in known:
+                raise ValueError(
+                    f"faults[{i}].frame: unknown frame {frame!r}; known: {sorted(known)} or all"
+                )
+        return self
+
+    @property
+    def initial_speed_mps(self) -> float:
+        return self.initial_speed_kmh / 3.6
+
+    def frame_faults_of(self, sender: str) -> list[dict[str, Any]]:
+        """Frame faults acting on the frames a DBC node sends (for its can_faults parameter)."""
+        from ebus_msgs_py.can import matrix
+
+        sent = {f.name for f in matrix().sent_by(sender)}
+        out = []
+        for f in self.faults:
+            if f.kind.startswith("frame_") and (f.frame == "all" or f.frame in sent):
+                out.append(f.model_dump())
+        return out
+
+    def stop_at_s(self, node: str) -> float:
+        times = [f.at_s for f in self.faults if f.kind == "node_stop" and f.node == node]
+        return min(times) if times else -1.0
+
+    def stuck_sensors(self) -> list[dict[str, Any]]:
+        return [f.model_dump() for f in self.faults if f.kind == "sensor_stuck"]
+
+
+def _format_error(err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"] if not str(p).startswith("function-"))
+        # pydantic puts the union member tag in the path: drop it for readability
+        for tag in ("node_stop", "frame_drop", "frame_delay", "frame_corrupt", "sensor_stuck"):
+            loc = loc.replace(f".{tag}", "")
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key"
+        elif e["type"] == "literal_error":
+            msg = f"invalid value {e.get('input')!r}: {msg}"
+        lines.append(f"{loc or '(top level)'}: {msg}")
+    return "; ".join(lines)
+
+
+def scenario_dirs() -> list[Path]:
+    """Where shipped scenarios are looked up: $EBUS_SCENARIOS, then the workspace's folder."""
+    dirs = []
+    if os.environ.get("EBUS_SCENARIOS"):
+        dirs.append(Path(os.environ["EBUS_SCENARIOS"]))
+    dirs.append(workspace_dir() / "scenarios")
+    return dirs
+
+
+def workspace_dir() -> Path:
+    """The ebus_abs_ws folder (repo checkout layout; $EBUS_WS overrides)."""
+    if os.environ.get("EBUS_WS"):
+        return Path(os.environ["EBUS_WS"])
+    return Path(__file__).resolve().parents[3] / "ebus_abs_ws"
+
+
+def shipped_scenarios() -> list[str]:
+    names = set()
+    for d in scenario_dirs():
+        if d.is_dir():
+            names |= {p.stem for p in d.glob("*.yaml")}
+    return sorted(names)
+
+
+def resolve(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or os.sep in name_or_path:
+        if not p.is_file():
+            raise ScenarioError(f"scenario file {name_or_path!r} does not exist")
+        return p
+    for d in scenario_dirs():
+        cand = d / f"{name_or_path}.yaml"
+        if cand.is_file():
+            return cand
+    raise ScenarioError(
+        f"no scenario named {name_or_path!r} (not a file, not shipped; `ebus scenarios` lists them)"
+    )
+
+
+def parse(text: str, default_name: str = "scenario") -> Scenario:
+    """Validate scenario YAML text."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError("a scenario is a YAML mapping of keys")
+    try:
+        sc = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(_format_error(exc)) from None
+    if sc.name is None:
+        sc = sc.model_copy(update={"name": default_name})
+    return sc
+
+
+def load(name_or_path: str) -> tuple[Scenario, str]:
+    """Load and validate a scenario by file path or shipped name; returns (scenario, YAML text)."""
+    path = resolve(name_or_path)
+    text = path.read_text()
+    try:
+        return parse(text, default_name=path.stem), text
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
