@@ -213,6 +213,13 @@ class EcuNode(Node):
         if n % DIAG_EVERY_CYCLES == 0:
             self._publish_diagnostics(t_ns)
 
+    def flush(self, timeout_s: float = 5.0) -> bool:
+        """Wait until subscribers acknowledged everything this ECU published (before exit)."""
+        from rclpy.duration import Duration
+
+        pubs = [*self.io_pubs.values(), self.can_pub, self.diag_pub]
+        return all(p.wait_for_all_acked(Duration(seconds=timeout_s)) for p in pubs)
+
     def diagnostic_values(self) -> dict[str, float]:
         """Counters for /diagnostics (subclasses may add their own)."""
         values: dict[str, float] = dict(self.counters)
