@@ -364,3 +364,13 @@ def step(state: McuState, inputs: McuInputs, params: McuParams) -> tuple[McuStat
         cycles=state.cycles + 1,
     )
     return new_state, McuOutputs(cmd, status_sig, faults, drive_lim, regen_lim, target is not None)
+
+
+def default_params_path() -> Path:
+    """The shipped calibration, ebus_abs_ws/params/mcu.yaml in the source tree."""
+    return Path(__file__).resolve().parents[3] / "ebus_abs_ws" / "params" / "mcu.yaml"
+
+
+def parameter_specs() -> dict[str, dict[str, Any]]:
+    """Parameter name -> {unit, min, max, doc} (for ROS ParameterDescriptors)."""
+    return {f.name: dict(f.metadata) for f in fields(McuParams)}

@@ -1,0 +1,68 @@
+"""The MCU node: a thin adapter between ROS and `McuApp` (pure logic in ebus_mcu.mcu).
+
+Reads /io/motor (resolver speed, torque estimate) and the CAN topics of the senders the MCU
+listens to; writes /io/motor_torque_cmd and MCU_Status on its CAN topic, every 10 ms cycle.
+Calibration: ebus_abs_ws/params/mcu.yaml (``--params-file``); every parameter is read-only and
+declared with its range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from ebus_mcu.app import DEENERGISED, McuApp, McuIoInputs
+from ebus_mcu.mcu import default_params_path, load_mcu_params, parameter_specs
+from ebus_msgs_py.ecu_node import EcuNode
+from ebus_msgs_py.io import joint_state, read_joint
+from ebus_msgs_py.topics import IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
+
+
+class McuNode(EcuNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("mcu", "MCU", (IO_MOTOR,), (IO_MOTOR_TORQUE_CMD,), **kwargs)
+        specs = parameter_specs()
+        defaults = dataclasses.asdict(load_mcu_params(default_params_path()))
+        values = self.declare_calibration(
+            defaults,
+            {k: (s["min"], s["max"]) for k, s in specs.items()},
+            {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()},
+        )
+        self.app = McuApp(load_mcu_params(values))
+        self.io: McuIoInputs | None = None
+
+    def on_input(self, name: str, msg) -> None:
+        (speed,) = read_joint(msg, MOTOR_CHANNEL, "velocity", name)
+        (torque,) = read_joint(msg, MOTOR_CHANNEL, "effort", name)
+        self.io = McuIoInputs(speed, torque)
+
+    def _torque_msg(self, t_ns: int, torque_nm: float):
+        return {IO_MOTOR_TORQUE_CMD.name: joint_state(t_ns, MOTOR_CHANNEL, effort=[torque_nm])}
+
+    def compute(self, n: int, t_ns: int):
+        if self.io is None:  # realtime start-up, no feedback yet: no torque, no status
+            return self._torque_msg(t_ns, DEENERGISED.torque_cmd_nm), {}
+        out, frames = self.app.cycle(n, t_ns, self.io, self.rx)
+        return self._torque_msg(t_ns, out.torque_cmd_nm), frames
+
+    def deenergised_outputs(self, t_ns: int):
+        return self._torque_msg(t_ns, DEENERGISED.torque_cmd_nm)
+
+    def diagnostic_values(self) -> dict[str, float]:
+        return super().diagnostic_values() | self.app.counters()
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = McuNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
