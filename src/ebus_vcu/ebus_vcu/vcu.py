@@ -244,3 +244,13 @@ def step(state: VcuState, inputs: VcuInputs, params: VcuParams) -> tuple[VcuStat
     }
     new_state = VcuState(pedal=pedal, rejected_pedal=rejected, cycles=state.cycles + 1)
     return new_state, VcuOutputs(brake, regen, mode, decel, torque, power)
+
+
+def default_params_path() -> Path:
+    """The shipped calibration, ebus_abs_ws/params/vcu.yaml in the source tree."""
+    return Path(__file__).resolve().parents[3] / "ebus_abs_ws" / "params" / "vcu.yaml"
+
+
+def parameter_specs() -> dict[str, dict[str, Any]]:
+    """Parameter name -> {unit, min, max, doc} (for ROS ParameterDescriptors)."""
+    return {f.name: dict(f.metadata) for f in fields(VcuParams)}

@@ -1,0 +1,62 @@
+"""The VCU node: a thin adapter between ROS and `VcuApp` (pure logic in ebus_vcu.vcu).
+
+Reads /io/pedal (pedal travel, steering angle) and the CAN topics of the senders the VCU
+listens to (BMS, BCU, MCU); sends VCU_BrakeDemand (10 ms) and VCU_RegenAllowance (20 ms) on its
+CAN topic. Calibration: ebus_abs_ws/params/vcu.yaml (``--params-file``), read-only, with ranges.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from ebus_msgs_py.ecu_node import EcuNode
+from ebus_msgs_py.io import InputError, finite
+from ebus_msgs_py.topics import IO_PEDAL
+from ebus_vcu.app import VcuApp, VcuIoInputs
+from ebus_vcu.vcu import default_params_path, load_vcu_params, parameter_specs
+
+
+class VcuNode(EcuNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("vcu", "VCU", (IO_PEDAL,), (), **kwargs)
+        specs = parameter_specs()
+        defaults = dataclasses.asdict(load_vcu_params(default_params_path()))
+        values = self.declare_calibration(
+            defaults,
+            {k: (s["min"], s["max"]) for k, s in specs.items()},
+            {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()},
+        )
+        self.app = VcuApp(load_vcu_params(values))
+        self.io: VcuIoInputs | None = None
+
+    def on_input(self, name: str, msg) -> None:
+        if len(msg.axes) < 2:
+            raise InputError(f"{name}: expected axes [pedal, steering], got {len(msg.axes)}")
+        pedal, steer = finite(msg.axes[:2], name)
+        self.io = VcuIoInputs(pedal, steer)
+
+    def compute(self, n: int, t_ns: int):
+        if self.io is None:  # realtime start-up, no pedal reading yet: send nothing
+            return {}, {}
+        _, frames = self.app.cycle(n, t_ns, self.io, self.rx)
+        return {}, frames
+
+    def diagnostic_values(self) -> dict[str, float]:
+        return super().diagnostic_values() | self.app.counters()
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = VcuNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
