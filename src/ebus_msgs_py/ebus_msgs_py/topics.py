@@ -37,6 +37,7 @@ from rclpy.qos import (
 WHEELS = ("fl", "fr", "rl", "rr")
 PRESSURE_CHANNELS = (*WHEELS, "foot_valve")
 MOTOR_CHANNEL = ("motor",)
+DRIVER_CHANNELS = ("pedal", "steer")
 VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST = 1, 0, -1
 
 # The per-cycle rate of all cyclic topics: the ECU / lockstep cycle.
@@ -194,14 +195,14 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     ),
     Topic(
         "/io/pedal",
-        "sensor_msgs/msg/Joy",
+        "sensor_msgs/msg/JointState",
         "io",
         "plant",
         ("vcu",),
         _R,
-        "axes[0]: pedal travel 0..1, axes[1]: road-wheel steering angle rad",
+        "position: pedal travel 0..1, road-wheel steering angle rad",
         "data",
-        "Brake pedal travel sensor and steering angle sensor.",
+        "Brake pedal travel sensor and steering angle sensor [pedal, steer].",
     ),
     Topic(
         "/io/motor",
