@@ -308,7 +308,10 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     ),
 )
 
-#: Names (with units) of /plant/powertrain channels, in order.
+#: Names (with units) of /plant/powertrain channels, in order. Signs: motor torque and power
+#: positive = driving; battery current and power positive = DISCHARGE (out of the battery,
+#: power = V * I at the terminals); regen_energy_j cumulative charge energy at the terminals
+#: (>= 0); mu_peak_* the road's peak friction under each wheel.
 POWERTRAIN_FIELDS = (
     "motor_torque_nm",
     "motor_speed_rad_s",
