@@ -311,7 +311,8 @@ TOPIC_TABLE: tuple[Topic, ...] = (
 #: Names (with units) of /plant/powertrain channels, in order. Signs: motor torque and power
 #: positive = driving; battery current and power positive = DISCHARGE (out of the battery,
 #: power = V * I at the terminals); regen_energy_j cumulative charge energy at the terminals
-#: (>= 0); mu_peak_* the road's peak friction under each wheel.
+#: (>= 0, gross); battery_terminal_energy_j = integral V * I dt (positive = net discharge), so
+#: the net energy recovered is its negative; mu_peak_* the road's peak friction under each wheel.
 POWERTRAIN_FIELDS = (
     "motor_torque_nm",
     "motor_speed_rad_s",
@@ -321,6 +322,7 @@ POWERTRAIN_FIELDS = (
     "battery_current_a",
     "battery_power_w",
     "regen_energy_j",
+    "battery_terminal_energy_j",
     "pedal",
     "steer_rad",
     "mu_peak_fl",
