@@ -1,0 +1,85 @@
+"""Driver model hosted by the plant: a brake pedal ramp and an optional lane-keeping steer.
+
+The scenario ``driver`` mapping: brake_at_s, pedal (0..1), pedal_rise_s, steering (none |
+lane_keep). The pedal is 0 before brake_at_s, rises linearly to ``pedal`` over pedal_rise_s
+(a step if 0), and stays there.
+
+lane_keep: a preview (pure-pursuit) driver. The lateral offset of the point the bus will reach
+after the preview distance L_p = max(v * T_p, L_min), e = y + L_p * sin(psi) (road frame, target
+line y = 0, heading 0), asks for the road-wheel angle delta = -k_lat * atan(2 L e / L_p^2)
+(the pure-pursuit steer for that offset), damped by -k_r * yaw_rate. The steering system in the
+plant limits the angle (driver.steer_max_rad) and its rate (driver.steer_rate_max_rad_s), so
+the driver cannot steer faster than a person turning the wheel.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .params import PlantParams
+from .plant import PlantState
+
+STEERING_MODES = ("none", "lane_keep")
+
+
+class DriverError(ValueError):
+    """A driver spec is malformed (the message names the key)."""
+
+
+@dataclass(frozen=True)
+class DriverCommand:
+    pedal: float  # 0..1
+    steer_rad: float  # road-wheel angle demand, + left
+
+
+def _num(spec: Mapping[str, Any], key: str, lo: float, hi: float) -> float:
+    if key not in spec:
+        raise DriverError(f"driver.{key} is missing")
+    v = spec[key]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise DriverError(f"driver.{key} must be a finite number, got {v!r}")
+    if not lo <= v <= hi:
+        raise DriverError(f"driver.{key} = {v!r} is out of range [{lo}, {hi}]")
+    return float(v)
+
+
+class Driver:
+    """Driver(spec) -> command(t_s, state, params). Stateless: the same call gives the same answer."""
+
+    def __init__(self, spec: Mapping[str, Any]) -> None:
+        if not isinstance(spec, Mapping):
+            raise DriverError(f"driver must be a mapping, got {spec!r}")
+        unknown = sorted(set(spec) - {"brake_at_s", "pedal", "pedal_rise_s", "steering"})
+        if unknown:
+            raise DriverError(f"unknown driver key(s): {', '.join(unknown)}")
+        self.brake_at_s = _num(spec, "brake_at_s", 0.0, 1.0e4)
+        self.pedal = _num(spec, "pedal", 0.0, 1.0)
+        self.pedal_rise_s = _num(spec, "pedal_rise_s", 0.0, 100.0)
+        self.steering = spec.get("steering", "none")
+        if self.steering not in STEERING_MODES:
+            raise DriverError(
+                f"driver.steering must be one of {list(STEERING_MODES)}, got {self.steering!r}"
+            )
+
+    def pedal_at(self, t_s: float) -> float:
+        if t_s < self.brake_at_s:
+            return 0.0
+        if self.pedal_rise_s <= 0.0:
+            return self.pedal
+        return self.pedal * min((t_s - self.brake_at_s) / self.pedal_rise_s, 1.0)
+
+    def command(self, t_s: float, state: PlantState, params: PlantParams) -> DriverCommand:
+        pedal = self.pedal_at(t_s)
+        if self.steering == "none":
+            return DriverCommand(pedal, 0.0)
+        lp = max(abs(state.vx_mps) * params.driver_preview_time_s, params.driver_preview_min_m)
+        e = state.y_m + lp * math.sin(state.yaw_rad)
+        delta = -params.driver_lateral_gain * math.atan(
+            2.0 * params.vehicle_wheelbase_m * e / lp**2
+        )
+        delta -= params.driver_yaw_rate_gain_s * state.yaw_rate_rps
+        smax = params.driver_steer_max_rad
+        return DriverCommand(pedal, min(max(delta, -smax), smax))
