@@ -1,0 +1,224 @@
+"""The plant node: the HIL real-time simulator. Steps the pure models, drives the I/O lines.
+
+Lockstep (default): publishes cycle n (clock, sensors, ground truth, the BMS's CAN cycle), then
+waits for every ECU's commands and CAN cycle n (ebus_msgs_py.lockstep) before integrating to
+t_n+1. Realtime: a wall-clock timer integrates one cycle with the latest commands.
+The run ends at standstill (after braking) or at duration_s; ``done`` is then set.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ebus_msgs_py.canbus import CanTransmitter
+from ebus_msgs_py.ecu_node import cycle_of_stamp, parse_frame_faults
+from ebus_msgs_py.io import InputError, read_joint
+from ebus_msgs_py.lockstep import CycleGate
+from ebus_msgs_py.topics import (
+    CAN_BCU,
+    CAN_BMS,
+    CAN_MCU,
+    CAN_VCU,
+    CLOCK,
+    CYCLE_NS,
+    CYCLE_S,
+    IO_BRAKE_PRESSURE,
+    IO_IMU,
+    IO_MOTOR,
+    IO_MOTOR_TORQUE_CMD,
+    IO_PEDAL,
+    IO_VALVE_CMD,
+    IO_WHEEL_SPEED,
+    MOTOR_CHANNEL,
+    PLANT_BRAKES,
+    PLANT_ODOM,
+    PLANT_POWERTRAIN,
+    PLANT_TYRES,
+    PLANT_WHEELS,
+    VALVE_INFLATE,
+    WHEELS,
+)
+from ebus_plant.params import load_plant_params, parameter_descriptions
+from ebus_plant.simulator import PlantSimulator
+from ebus_plant.wire import io_messages, truth_messages
+
+PUBLISHED = (
+    CLOCK,
+    IO_WHEEL_SPEED,
+    IO_BRAKE_PRESSURE,
+    IO_IMU,
+    IO_PEDAL,
+    IO_MOTOR,
+    PLANT_ODOM,
+    PLANT_WHEELS,
+    PLANT_TYRES,
+    PLANT_BRAKES,
+    PLANT_POWERTRAIN,
+    CAN_BMS,
+)
+COMMANDS = (IO_VALVE_CMD, IO_MOTOR_TORQUE_CMD)
+ACKS = (CAN_VCU, CAN_BCU, CAN_MCU)
+
+
+_TYPES = {
+    "float": Parameter.Type.DOUBLE,
+    "int": Parameter.Type.INTEGER,
+    "table": Parameter.Type.DOUBLE_ARRAY,
+    "str": Parameter.Type.STRING,
+    "bool": Parameter.Type.BOOL,
+}
+
+
+def declare_plant_parameters(node: Node):
+    """Declare every plant model parameter (no defaults: the --params-file supplies them).
+
+    A missing or out-of-range value is refused by load_plant_params, naming the parameter.
+    """
+    values = {}
+    for name, d in parameter_descriptions().items():
+        desc = ParameterDescriptor(description=d["description"], read_only=True)
+        p = node.declare_parameter(name, _TYPES.get(d["kind"], Parameter.Type.DOUBLE), desc)
+        if p.type_ is not Parameter.Type.NOT_SET:
+            values[name] = list(p.value) if d["kind"] == "table" else p.value
+    return load_plant_params(values)
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("plant", **kwargs)
+        ro = ParameterDescriptor(read_only=True)
+
+        def param(name, default, description):
+            ro.description = description
+            return self.declare_parameter(name, default, ro).value
+
+        self.mode = param("mode", "lockstep", "lockstep | realtime")
+        if self.mode not in ("lockstep", "realtime"):
+            raise ValueError(f"plant: parameter mode={self.mode!r}, expected lockstep or realtime")
+        scenario = {
+            "initial_speed_kmh": param("initial_speed_kmh", 50.0, "initial speed km/h"),
+            "road": json.loads(param("road", '{"surface": "dry_asphalt"}', "road spec (JSON)")),
+            "driver": json.loads(param("driver", "{}", "driver spec (JSON)")),
+            "duration_s": param("duration_s", 12.0, "hard end of the run, s"),
+            "sensor_faults": json.loads(param("sensor_faults", "[]", "sensor_stuck faults")),
+        }
+        soc = param("soc_init", 0.6, "initial battery state of charge, 0..1 (assumed)")
+        faults = parse_frame_faults(param("can_faults", "", "frame faults on the BMS frames"))
+        params = declare_plant_parameters(self)
+        self.sim = PlantSimulator(params, scenario, soc)
+        self.bms_tx = CanTransmitter("BMS", faults)
+        self.pubs = {
+            t.name: self.create_publisher(t.msg_class, t.relative, t.qos_profile) for t in PUBLISHED
+        }
+        self.valve_cmd = (VALVE_INFLATE,) * 4
+        self.torque_cmd_nm = 0.0
+        self.rejected_inputs = 0
+        self.done = False
+        self.cycle = 0
+        self.wall_start = time.monotonic()
+        for t in COMMANDS:
+            self.create_subscription(
+                t.msg_class, t.relative, lambda m, n=t.name: self._on_cmd(n, m), t.qos_profile
+            )
+        if self.mode == "lockstep":
+            self.gate = CycleGate([t.name for t in COMMANDS], [t.name for t in ACKS], can_lag=0)
+            for t in ACKS:
+                self.create_subscription(
+                    t.msg_class, t.relative, lambda m, n=t.name: self._on_ack(n, m), t.qos_profile
+                )
+            self._publish_cycle()  # cycle 0; transient-local QoS delivers it to late joiners
+        else:
+            self._publish_cycle()
+            self.create_timer(CYCLE_S, self._on_timer)
+
+    def _apply(self, name: str, msg) -> None:
+        try:
+            if name == IO_VALVE_CMD.name:
+                vals = read_joint(msg, WHEELS, "position", name)
+                self.valve_cmd = tuple(max(-1, min(1, round(v))) for v in vals)
+            else:
+                self.torque_cmd_nm = read_joint(msg, MOTOR_CHANNEL, "effort", name)[0]
+        except InputError as exc:
+            self.rejected_inputs += 1
+            self.get_logger().warning(f"rejected {name}: {exc}", throttle_duration_sec=1.0)
+
+    def _on_cmd(self, name: str, msg) -> None:
+        if self.mode == "lockstep":
+            self.gate.put_io(name, cycle_of_stamp(msg.header.stamp), msg)
+            self._drain()
+        else:
+            self._apply(name, msg)
+
+    def _on_ack(self, name: str, msg) -> None:
+        self.gate.put_can(name, msg)
+        self._drain()
+
+    def _drain(self) -> None:
+        while not self.done and self.gate.ready():
+            _, io, _ = self.gate.take()
+            for name, msg in io.items():
+                self._apply(name, msg)
+            self._advance()
+
+    def _on_timer(self) -> None:
+        if not self.done:
+            self._advance()
+
+    def _advance(self) -> None:
+        """Every ECU has answered the cycle last published: end the run or integrate on."""
+        if self.sim.finished():
+            self.done = True
+            return
+        self.sim.advance_cycle(self.valve_cmd, self.torque_cmd_nm)
+        self.cycle += 1
+        self._publish_cycle()
+
+    def waiting_for(self) -> list[str]:
+        return self.gate.waiting_for() if self.mode == "lockstep" else []
+
+    def flush(self, timeout_s: float = 5.0) -> bool:
+        """Wait until every subscriber acknowledged everything published (before exit)."""
+        from rclpy.duration import Duration
+
+        return all(p.wait_for_all_acked(Duration(seconds=timeout_s)) for p in self.pubs.values())
+
+    def _publish_cycle(self) -> None:
+        n = self.cycle
+        t_ns = n * CYCLE_NS
+        sensors, truth = self.sim.sense(), self.sim.truth()
+        for topic, msg in io_messages(t_ns, sensors):
+            self.pubs[topic.name].publish(msg)
+        for topic, msg in truth_messages(t_ns, truth):
+            self.pubs[topic.name].publish(msg)
+        can = self.pubs[CAN_BMS.name].msg_type()
+        can.data = self.bms_tx.cycle(n, {"BMS_Status": self.sim.bms_signals(sensors)})
+        self.pubs[CAN_BMS.name].publish(can)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = PlantNode()
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        node.flush()
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,116 @@
+"""The plant at the cycle level: one object the plant node and the batch engine both step.
+
+Pure (no rclpy). Holds the plant state, parameters, road and driver model of one run and
+advances one 10 ms bus cycle at a time at the plant's 1 kHz step, with the commands the ECUs
+gave for that cycle. Also applies the scenario's sensor faults (sensor_stuck) and decides when
+the run is over (standstill after braking, or duration_s).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+from ebus_plant.driver import Driver
+from ebus_plant.params import PlantParams
+from ebus_plant.plant import PlantInputs, Sensors, Truth, initial_state, sense, step, truth
+from ebus_plant.road import road_from_spec
+
+WHEEL_INDEX = {"fl": 0, "fr": 1, "rl": 2, "rr": 3}
+CYCLE_S = 0.01  # = ebus_msgs_py.topics.CYCLE_S (pure code does not import the ROS contract)
+STEPS_PER_CYCLE = 10  # 1 kHz plant step
+STANDSTILL_MPS = 0.05  # speed below which the bus counts as stopped (assumed)
+STANDSTILL_HOLD_S = 0.5  # the run ends this long after standstill (assumed)
+
+
+@dataclass(frozen=True)
+class StuckSensor:
+    wheel: int
+    at_s: float
+
+
+class PlantSimulator:
+    """One run of the plant, cycle by cycle."""
+
+    def __init__(self, params: PlantParams, scenario: Mapping[str, Any], soc: float) -> None:
+        self.params = params
+        self.road = road_from_spec(scenario["road"])
+        self.driver = Driver(scenario.get("driver") or {})
+        self.duration_s = float(scenario["duration_s"])
+        self.state = initial_state(params, float(scenario["initial_speed_kmh"]) / 3.6, soc)
+        self.dt_s = CYCLE_S / STEPS_PER_CYCLE
+        self.stuck: Sequence[StuckSensor] = tuple(
+            StuckSensor(WHEEL_INDEX[f["wheel"]], float(f["at_s"]))
+            for f in scenario.get("sensor_faults") or ()
+        )
+        self._stuck_value: dict[int, float] = {}
+        self._braked = False
+        self._stopped_since: float | None = None
+        self.cycle = 0
+
+    @property
+    def t_s(self) -> float:
+        return self.cycle * CYCLE_S
+
+    def advance_cycle(self, valve_cmd: Sequence[int], motor_torque_cmd_nm: float) -> None:
+        """Integrate one bus cycle with the ECUs' commands (held over the cycle)."""
+        s = self.state
+        valves = tuple(int(v) for v in valve_cmd)
+        for k in range(STEPS_PER_CYCLE):
+            t = self.t_s + k * self.dt_s
+            cmd = self.driver.command(t, s, self.params)
+            u = PlantInputs(valves, float(motor_torque_cmd_nm), cmd.pedal, cmd.steer_rad)
+            s = step(s, u, self.params, self.road, self.dt_s)
+        self.state = s
+        self.cycle += 1
+        self._track_end()
+
+    def _track_end(self) -> None:
+        s = self.state
+        if s.pedal > 0:
+            self._braked = True
+        if self._braked and abs(s.vx_mps) < STANDSTILL_MPS:
+            if self._stopped_since is None:
+                self._stopped_since = self.t_s
+        else:
+            self._stopped_since = None
+
+    def finished(self) -> bool:
+        if self.t_s >= self.duration_s - 1e-9:
+            return True
+        return (
+            self._stopped_since is not None
+            and self.t_s - self._stopped_since >= STANDSTILL_HOLD_S - 1e-9
+        )
+
+    def sense(self) -> Sensors:
+        """What the I/O lines carry now (with sensor faults applied)."""
+        out = sense(self.state, self.params, self.road)
+        if not self.stuck:
+            return out
+        speeds = list(out.wheel_speed_rad_s)
+        for f in self.stuck:
+            if self.t_s >= f.at_s:
+                value = self._stuck_value.setdefault(f.wheel, speeds[f.wheel])
+                speeds[f.wheel] = value
+        return replace(out, wheel_speed_rad_s=tuple(speeds))
+
+    def truth(self) -> Truth:
+        return truth(self.state, self.params, self.road)
+
+    @staticmethod
+    def bms_signals(sensors: Sensors) -> dict[str, float]:
+        """BMS_Status signal values (DBC units) from the battery's sensor values.
+
+        A real BMS reports its measurements saturated at the signal's range: so does this one
+        (the DBC ranges cover the pack's design envelope; saturation only shows in faults).
+        """
+        return {
+            "BmsFault": 0,
+            "SOC": min(max(sensors.soc_pct, 0.0), 100.0),
+            "PackVoltage": min(max(sensors.pack_voltage_v, 0.0), 1000.0),
+            "PackCurrent": min(max(sensors.pack_current_a, -400.0), 400.0),
+            "MaxChargePower": min(max(sensors.max_charge_power_w / 1000.0, 0.0), 500.0),
+            "MaxDischargePower": min(max(sensors.max_discharge_power_w / 1000.0, 0.0), 500.0),
+        }

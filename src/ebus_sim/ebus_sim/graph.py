@@ -1,0 +1,285 @@
+"""Bring-up of the node graph: parameters per node, in one process or one process per node.
+
+In one process every node (plant, bcu, mcu, vcu and the recorder) is added to one rclpy
+EventsExecutor (about 20 us a hop, against 300 us for the SingleThreadedExecutor), spun with
+spin_once until the plant reports the end of the run. With ``processes=True`` every node runs in
+its own OS process (``python -m <pkg>.<node>_node --ros-args --params-file ...``), discovering
+the others over DDS on localhost, with the same lockstep protocol, so the numbers are the same.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ebus_sim.scenario import Scenario, workspace_dir
+
+NODES = ("plant", "bcu", "mcu", "vcu")
+NODE_MODULES = {
+    "plant": "ebus_plant.plant_node",
+    "bcu": "ebus_bcu.bcu_node",
+    "mcu": "ebus_mcu.mcu_node",
+    "vcu": "ebus_vcu.vcu_node",
+}
+STALL_TIMEOUT_S = 20.0
+
+
+class GraphError(RuntimeError):
+    """The graph could not run (stalled lockstep, a node process died)."""
+
+
+def params_dir() -> Path:
+    return workspace_dir() / "params"
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested YAML mapping -> ROS dotted parameter names."""
+    out: dict[str, Any] = {}
+    for k, v in tree.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out |= flatten(v, name + ".")
+        else:
+            out[name] = v
+    return out
+
+
+def load_param_file(path: Path, node: str) -> dict[str, Any]:
+    """The flat ros__parameters of ``node`` in a --params-file YAML."""
+    if not path.is_file():
+        raise FileNotFoundError(f"parameter file {path} does not exist")
+    data = yaml.safe_load(path.read_text()) or {}
+    section = data.get(node, data.get(f"/{node}"))
+    if not isinstance(section, Mapping) or "ros__parameters" not in section:
+        raise ValueError(f"{path}: no '{node}: ros__parameters:' section")
+    return flatten(section["ros__parameters"])
+
+
+def param_files(scenario: Scenario) -> dict[str, Path]:
+    d = params_dir()
+    return {
+        "plant": d / f"plant_{scenario.vehicle.load}.yaml",
+        "bcu": d / "bcu.yaml",
+        "mcu": d / "mcu.yaml",
+        "vcu": d / "vcu.yaml",
+    }
+
+
+def node_parameters(scenario: Scenario, strategy: str, mode: str) -> dict[str, dict[str, Any]]:
+    """Every parameter of every node for one run: the parameter files plus the scenario."""
+    files = param_files(scenario)
+    params = {node: load_param_file(files[node], node) for node in NODES}
+    for node in NODES:
+        params[node]["mode"] = mode
+    p = params["plant"]
+    p["initial_speed_kmh"] = float(scenario.initial_speed_kmh)
+    p["road"] = json.dumps(scenario.road.spec())
+    p["driver"] = json.dumps(scenario.driver.model_dump())
+    p["duration_s"] = float(scenario.duration_s)
+    p["sensor_faults"] = json.dumps(scenario.stuck_sensors())
+    p["can_faults"] = json.dumps(scenario.frame_faults_of("BMS"))
+    params["bcu"]["strategy"] = strategy
+    for node in ("bcu", "mcu", "vcu"):
+        params[node]["can_faults"] = json.dumps(scenario.frame_faults_of(node.upper()))
+        params[node]["stop_at_s"] = float(scenario.stop_at_s(node))
+        if mode == "lockstep":
+            params[node]["use_sim_time"] = True
+    return params
+
+
+def to_overrides(values: Mapping[str, Any]) -> list:
+    from rclpy.parameter import Parameter
+
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+@dataclass
+class GraphRun:
+    """What a finished run reports besides its recording."""
+
+    sim_s: float
+    wall_s: float
+    cycles: int
+    diagnostics: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def make_nodes(context, params: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """Construct the four nodes in ``context`` (imports here keep the CLI start fast)."""
+    from ebus_bcu.bcu_node import BcuNode
+    from ebus_mcu.mcu_node import McuNode
+    from ebus_plant.plant_node import PlantNode
+    from ebus_vcu.vcu_node import VcuNode
+
+    classes = {"plant": PlantNode, "bcu": BcuNode, "mcu": McuNode, "vcu": VcuNode}
+    nodes = {}
+    # ECUs first so their subscriptions exist when the plant publishes cycle 0
+    for name in ("bcu", "mcu", "vcu", "plant"):
+        nodes[name] = classes[name](context=context, parameter_overrides=to_overrides(params[name]))
+    return nodes
+
+
+def _progress_printer(enabled: bool, duration_s: float) -> Callable[[float, bool], None]:
+    last = [0.0]
+
+    def show(sim_s: float, final: bool = False) -> None:
+        if not enabled:
+            return
+        now = time.monotonic()
+        if final or now - last[0] > 0.5:
+            last[0] = now
+            end = "\n" if final else ""
+            sys.stderr.write(f"\r  sim {sim_s:6.2f} s / {duration_s:.0f} s{end}")
+            sys.stderr.flush()
+
+    return show
+
+
+def run_in_process(
+    scenario: Scenario,
+    strategy: str,
+    mode: str,
+    recorder_factory: Callable[[Any], Any] | None = None,
+    progress: bool = False,
+    domain_id: int | None = None,
+) -> GraphRun:
+    """Run the graph with every node in one process and one executor.
+
+    ``recorder_factory(context)`` returns a node to add (the MCAP recorder) or None.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    params = node_parameters(scenario, strategy, mode)
+    ctx = Context()
+    kwargs = {"domain_id": domain_id} if domain_id is not None else {}
+    rclpy.init(context=ctx, **kwargs)
+    executor = EventsExecutor(context=ctx)
+    nodes: dict[str, Any] = {}
+    recorder = None
+    try:
+        if recorder_factory is not None:
+            recorder = recorder_factory(ctx)
+            executor.add_node(recorder)
+        nodes = make_nodes(ctx, params)
+        for n in nodes.values():
+            executor.add_node(n)
+        plant = nodes["plant"]
+        show = _progress_printer(progress, scenario.duration_s)
+        t0 = time.monotonic()
+        last_cycle, last_change = -1, t0
+        while not plant.done:
+            executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if plant.cycle != last_cycle:
+                last_cycle, last_change = plant.cycle, now
+            elif now - last_change > STALL_TIMEOUT_S:
+                raise GraphError(
+                    f"lockstep stalled at cycle {plant.cycle}: the plant waits for "
+                    f"{', '.join(plant.waiting_for()) or 'nothing'}"
+                )
+            show(plant.cycle * 0.01)
+        wall = time.monotonic() - t0
+        show(plant.cycle * 0.01, final=True)
+        if recorder is not None and hasattr(recorder, "wait_idle"):
+            recorder.wait_idle(executor)
+        diags = {
+            name: n.diagnostic_values()
+            for name, n in nodes.items()
+            if hasattr(n, "diagnostic_values")
+        }
+        return GraphRun(plant.cycle * 0.01, wall, plant.cycle, diags)
+    finally:
+        for n in list(nodes.values()) + ([recorder] if recorder is not None else []):
+            executor.remove_node(n)
+            if n is recorder and hasattr(n, "close"):
+                n.close()
+            n.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=ctx)
+
+
+def write_params_file(path: Path, node: str, values: Mapping[str, Any]) -> None:
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": dict(values)}}, sort_keys=True))
+
+
+def run_processes(
+    scenario: Scenario,
+    strategy: str,
+    mode: str,
+    record_cmd: list[str] | None = None,
+    progress: bool = False,
+    env: Mapping[str, str] | None = None,
+    timeout_s: float = 600.0,
+) -> GraphRun:
+    """Run every node in its own OS process; ``record_cmd`` starts a recorder process first.
+
+    The plant process exits at the end of the run; the ECUs and the recorder are then stopped
+    with SIGINT (the recorder closes its file).
+    """
+    params = node_parameters(scenario, strategy, mode)
+    procs: dict[str, subprocess.Popen] = {}
+    run_env = dict(os.environ if env is None else env)
+    with tempfile.TemporaryDirectory(prefix="ebus_run_") as tmp:
+        try:
+            if record_cmd:
+                procs["recorder"] = subprocess.Popen(record_cmd, env=run_env)
+            for node in ("bcu", "mcu", "vcu", "plant"):
+                pf = Path(tmp) / f"{node}.yaml"
+                write_params_file(pf, node, params[node])
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    NODE_MODULES[node],
+                    "--ros-args",
+                    "--params-file",
+                    str(pf),
+                ]
+                procs[node] = subprocess.Popen(cmd, env=run_env)
+            t0 = time.monotonic()
+            plant = procs["plant"]
+            while plant.poll() is None:
+                for name, p in procs.items():
+                    if name != "plant" and p.poll() is not None:
+                        raise GraphError(f"node process {name} exited with status {p.returncode}")
+                if time.monotonic() - t0 > timeout_s:
+                    raise GraphError(f"run did not end within {timeout_s:.0f} s")
+                time.sleep(0.05)  # supervising child processes, not synchronising messages
+            wall = time.monotonic() - t0
+            if plant.returncode != 0:
+                raise GraphError(f"plant process exited with status {plant.returncode}")
+        finally:
+            for name, p in procs.items():
+                if p.poll() is None and name != "recorder":
+                    p.send_signal(signal.SIGINT)
+            for name, p in procs.items():
+                if name != "recorder":
+                    _wait(p)
+            rec = procs.get("recorder")
+            if rec is not None and rec.poll() is None:
+                rec.send_signal(signal.SIGINT)
+                _wait(rec)
+    return GraphRun(float("nan"), wall, 0)
+
+
+def _wait(p: subprocess.Popen, timeout_s: float = 10.0) -> None:
+    try:
+        p.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
