@@ -9,8 +9,16 @@ import rclpy
 from rclpy.parameter import Parameter
 
 from ebus_msgs_py.canbus import CanReceiver, CanTransmitter
-from ebus_msgs_py.io import ns_to_stamp
-from ebus_msgs_py.topics import CAN_BCU, CAN_BMS, CAN_MCU, CAN_VCU, CYCLE_NS, IO_PEDAL
+from ebus_msgs_py.io import joint_state
+from ebus_msgs_py.topics import (
+    CAN_BCU,
+    CAN_BMS,
+    CAN_MCU,
+    CAN_VCU,
+    CYCLE_NS,
+    DRIVER_CHANNELS,
+    IO_PEDAL,
+)
 from ebus_vcu.vcu import MODE_BRAKE, default_params_path, load_vcu_params, pedal_to_decel
 from ebus_vcu.vcu_node import VcuNode
 
@@ -54,10 +62,8 @@ class Harness:
 
     def cycle(self, pedal: float, soc_pct: float = 60.0, fault: int = 0) -> None:
         n, t_ns = self.n, self.n * CYCLE_NS
-        joy = IO_PEDAL.msg_class()
-        joy.header.stamp = ns_to_stamp(t_ns)
-        joy.axes = [pedal, 0.0]
-        self.pubs[IO_PEDAL.name].publish(joy)
+        msg = joint_state(t_ns, DRIVER_CHANNELS, position=[pedal, 0.0])
+        self.pubs[IO_PEDAL.name].publish(msg)
         if n > 0:
             for name, data in (
                 (CAN_BMS.name, self.pending),

@@ -21,7 +21,7 @@ from ebus_vcu.vcu import (
 
 @dataclass(frozen=True)
 class VcuIoInputs:
-    """/io/pedal: pedal travel 0..1 (axes[0]) and road-wheel steering angle rad (axes[1])."""
+    """/io/pedal: pedal travel 0..1 and road-wheel steering angle rad (JointState position)."""
 
     pedal: float
     steer_rad: float = 0.0

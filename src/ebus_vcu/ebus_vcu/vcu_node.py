@@ -13,8 +13,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 
 from ebus_msgs_py.ecu_node import EcuNode
-from ebus_msgs_py.io import InputError, finite
-from ebus_msgs_py.topics import IO_PEDAL
+from ebus_msgs_py.io import read_joint
+from ebus_msgs_py.topics import DRIVER_CHANNELS, IO_PEDAL
 from ebus_vcu.app import VcuApp, VcuIoInputs
 from ebus_vcu.vcu import default_params_path, load_vcu_params, parameter_specs
 
@@ -33,9 +33,7 @@ class VcuNode(EcuNode):
         self.io: VcuIoInputs | None = None
 
     def on_input(self, name: str, msg) -> None:
-        if len(msg.axes) < 2:
-            raise InputError(f"{name}: expected axes [pedal, steering], got {len(msg.axes)}")
-        pedal, steer = finite(msg.axes[:2], name)
+        pedal, steer = read_joint(msg, DRIVER_CHANNELS, "position", name)
         self.io = VcuIoInputs(pedal, steer)
 
     def compute(self, n: int, t_ns: int):
