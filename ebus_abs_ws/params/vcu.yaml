@@ -7,9 +7,9 @@ vcu:
     pedal_curve_exponent: 1.5           # assumed: progressive pedal feel, 1
     max_decel_mps2: 8.0                 # assumed: above dry-asphalt adhesion, so a full pedal exercises ABS
     standstill_speed_mps: 0.3           # assumed: ~1 km/h
-    standstill_motor_speed_rad_s: 3.0   # assumed: ~0.5 km/h road speed at the bus's total drive ratio
-    regen_torque_max_nm: 2800.0         # assumed: the motor's peak torque (params/mcu.yaml max_torque_nm)
-    regen_power_max_w: 250000.0         # assumed: the motor's peak power (params/mcu.yaml max_power_w)
+    standstill_motor_speed_rad_s: 3.0   # assumed: ~0.8 km/h road speed (plant: total ratio 6.2, wheel radius 0.48 m)
+    regen_torque_max_nm: 2500.0         # = params/mcu.yaml max_torque_nm (the motor peak torque)
+    regen_power_max_w: 250000.0         # = params/mcu.yaml max_power_w (the motor peak power)
     soc_derate_start_pct: 90.0          # assumed: typical BMS charge derating onset
     soc_full_pct: 98.0                  # assumed: usable window top; no charge at and above it
     cycle_s: 0.01                       # DBC: GenMsgCycleTime of VCU_BrakeDemand

@@ -1,0 +1,52 @@
+"""The MCU's calibration is the plant's motor: same envelope, fade and efficiency, both loads.
+
+The MCU limits a request to what it believes the motor and battery can do; if that belief and
+the simulated motor differ, the BCU's view of the available regen torque is wrong. The plant
+also limits its torque (the physics), so this is checked on the parameters and on the curves.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ebus_mcu.mcu import default_params_path, load_mcu_params, torque_limits
+from ebus_plant.params import default_params_path as plant_params_path
+from ebus_plant.params import load_plant_params
+from ebus_plant.plant import battery_power_limits_w, motor_torque_limits_nm
+from ebus_vcu.vcu import default_params_path as vcu_params_path
+from ebus_vcu.vcu import load_vcu_params
+
+MCU = load_mcu_params(default_params_path())
+PAIRS = {
+    "max_torque_nm": "motor_max_torque_nm",
+    "max_power_w": "motor_max_power_w",
+    "regen_fade_full_rad_s": "motor_regen_fade_full_speed_rad_s",
+    "regen_fade_zero_rad_s": "motor_regen_fade_zero_speed_rad_s",
+    "efficiency": "motor_efficiency",
+}
+
+
+@pytest.mark.parametrize("load", ["laden", "unladen"])
+def test_mcu_calibration_equals_plant_motor(load):
+    plant = load_plant_params(plant_params_path(load))
+    for mcu_name, plant_name in PAIRS.items():
+        assert getattr(MCU, mcu_name) == getattr(plant, plant_name), (mcu_name, plant_name)
+
+
+@pytest.mark.parametrize("load", ["laden", "unladen"])
+@pytest.mark.parametrize("soc", [0.05, 0.5, 0.9, 0.99])
+def test_mcu_limits_equal_plant_limits_rolling_forward(load, soc):
+    plant = load_plant_params(plant_params_path(load))
+    charge_w, discharge_w = battery_power_limits_w(plant, soc)
+    for i in range(0, 401):
+        w = float(i)  # rad/s, standstill to beyond 4000 rpm
+        drive, regen = torque_limits(w, charge_w, discharge_w, MCU)
+        plant_regen, plant_drive = motor_torque_limits_nm(plant, w, soc)
+        assert drive == pytest.approx(plant_drive, rel=1e-12, abs=1e-9), w
+        assert regen == pytest.approx(plant_regen, rel=1e-12, abs=1e-9), w
+
+
+def test_vcu_maxima_are_the_motor():
+    vcu = load_vcu_params(vcu_params_path())
+    assert vcu.regen_torque_max_nm == MCU.max_torque_nm
+    assert vcu.regen_power_max_w == MCU.max_power_w
