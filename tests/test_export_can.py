@@ -144,7 +144,7 @@ def test_export_reads_back_and_decodes(recorded, tmp_path, suffix):
 
 
 def test_export_one_topic_only(recorded, tmp_path):
-    path, sent = recorded
+    path, _ = recorded
     out = tmp_path / "mcu.asc"
     report = export_can(path, out, topics=[CAN_MCU.name])
     frames = list(can.LogReader(str(out)))
