@@ -1,0 +1,206 @@
+"""`ebus bench`: where the time goes, measured (never asserted in tests).
+
+Prints, for this machine: the CAN codec cost per frame, one plant step, the rclpy hop latency
+with the executor the graph uses, and the lockstep real-time factor (simulated s / wall s) of
+the 50 km/h wet stop in one process, with one process per node, and in the batch engine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+BENCH_SCENARIO = "wet_asphalt_50_laden"
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def codec_us_per_frame(n: int = 2000) -> float:
+    """Encode + E2E + SocketCAN pack/unpack + E2E check + decode, worst frame of the DBC."""
+    from ebus_msgs_py.can import E2E_SIGNALS, matrix, pack_can_frame, unpack_can_frames
+
+    can = matrix()
+    worst = 0.0
+    for name, spec in can.frames.items():
+        values = {
+            k: (s.minimum + s.maximum) / 2 for k, s in spec.signals.items() if k not in E2E_SIGNALS
+        }
+        chk = can.checker(name)
+        t0 = time.perf_counter()
+        for i in range(n):
+            ((fid, data),) = unpack_can_frames(
+                pack_can_frame(spec.frame_id, can.encode(name, values, i))
+            )
+            chk.check(data, i * 10_000_000)
+            can.decode(fid, data)
+        worst = max(worst, (time.perf_counter() - t0) / n * 1e6)
+    return worst
+
+
+def plant_us_per_step(cycles: int = 300) -> float:
+    """One 1 kHz plant step inside the cycle-level simulator, braking on wet asphalt."""
+    from ebus_plant.params import default_params_path, load_plant_params
+    from ebus_plant.simulator import STEPS_PER_CYCLE, PlantSimulator
+
+    p = load_plant_params(default_params_path("laden"))
+    scen = {
+        "initial_speed_kmh": 80,
+        "road": {"surface": "wet_asphalt"},
+        "driver": {"brake_at_s": 0.0, "pedal": 1.0, "pedal_rise_s": 0.15},
+        "duration_s": 60,
+    }
+    runs = []
+    for _ in range(3):
+        sim = PlantSimulator(p, scen, 0.6)
+        cmds = [(1, 1, 1, 1), (0, 0, 0, 0), (-1, -1, -1, -1)]
+        t0 = time.perf_counter()
+        for k in range(cycles):
+            sim.advance_cycle(cmds[k % 3], -500.0)
+        runs.append((time.perf_counter() - t0) / (cycles * STEPS_PER_CYCLE) * 1e6)
+    return statistics.median(runs)
+
+
+def _hop_latency_us(executor_cls: type, round_trips: int) -> float:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from ebus_msgs_py.topics import CAN_BCU, CAN_MCU
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    ex = executor_cls(context=ctx)
+    a, b = Node("bench_a", context=ctx), Node("bench_b", context=ctx)
+    ex.add_node(a)
+    ex.add_node(b)
+    pa = a.create_publisher(CAN_BCU.msg_class, CAN_BCU.relative, CAN_BCU.qos_profile)
+    pb = b.create_publisher(CAN_MCU.msg_class, CAN_MCU.relative, CAN_MCU.qos_profile)
+    count = [0]
+    msg = CAN_BCU.msg_class()
+    msg.data = bytes(32)
+
+    def on_a(m):
+        count[0] += 1
+        if count[0] < round_trips:
+            pa.publish(m)
+
+    b.create_subscription(CAN_BCU.msg_class, CAN_BCU.relative, pb.publish, CAN_BCU.qos_profile)
+    a.create_subscription(CAN_MCU.msg_class, CAN_MCU.relative, on_a, CAN_MCU.qos_profile)
+    try:
+        deadline = time.monotonic() + 5
+        while (pa.get_subscription_count() < 1 or pb.get_subscription_count() < 1) and (
+            time.monotonic() < deadline
+        ):
+            ex.spin_once(timeout_sec=0.01)
+        t0 = time.perf_counter()
+        pa.publish(msg)
+        deadline = time.monotonic() + 60
+        while count[0] < round_trips and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        dt = time.perf_counter() - t0
+        return dt / (2 * count[0]) * 1e6 if count[0] else float("nan")
+    finally:
+        for n in (a, b):
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+        rclpy.try_shutdown(context=ctx)
+
+
+def hop_latency_us(round_trips: int = 2000) -> dict[str, float]:
+    """Mean one-way hop (publish -> callback) between two nodes in one process, per executor."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
+
+    return {
+        "events": _hop_latency_us(EventsExecutor, round_trips),
+        "single_threaded": _hop_latency_us(SingleThreadedExecutor, round_trips),
+    }
+
+
+def graph_rtf(processes: bool, record: bool = True) -> dict[str, float]:
+    from ebus_sim.run_cmd import run_scenario
+
+    o = run_scenario(BENCH_SCENARIO, "proposed", processes=processes, engine="graph")
+    return {"sim_s": o.sim_s, "wall_s": o.wall_s, "rtf": o.real_time_factor}
+
+
+def batch_rtf() -> dict[str, float]:
+    from ebus_sim.batch import run_batch
+    from ebus_sim.scenario import load
+
+    sc, _ = load(BENCH_SCENARIO)
+    r = run_batch(sc, "proposed")
+    return {"sim_s": r.sim_s, "wall_s": r.wall_s, "rtf": r.real_time_factor}
+
+
+def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
+    res: dict[str, Any] = {"machine": machine()}
+    res["codec_us_per_frame_worst"] = codec_us_per_frame(500 if quick else 2000)
+    res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
+    res["hop_latency_us"] = hop_latency_us(300 if quick else 2000)
+    res["batch"] = batch_rtf()
+    res["graph_in_process"] = graph_rtf(False)
+    if processes:
+        res["graph_processes"] = graph_rtf(True)
+    res["graph_vs_batch_wall_ratio"] = res["graph_in_process"]["wall_s"] / res["batch"]["wall_s"]
+    return res
+
+
+def format_bench(r: dict[str, Any]) -> str:
+    lines = [
+        f"machine: {r['machine']}",
+        f"CAN codec (encode+E2E+pack+unpack+check+decode), worst frame: "
+        f"{r['codec_us_per_frame_worst']:.1f} us   (target <= 50 us)",
+        f"plant step (1 kHz, all models): {r['plant_us_per_step']:.1f} us   (target <= 40 us)",
+    ]
+    hop = r["hop_latency_us"]
+    lines.append(
+        f"rclpy hop in one process: EventsExecutor {hop['events']:.0f} us, "
+        f"SingleThreadedExecutor {hop['single_threaded']:.0f} us"
+    )
+    for key, label in (
+        ("batch", "batch engine"),
+        ("graph_in_process", "graph, one process"),
+        ("graph_processes", "graph, one process per node"),
+    ):
+        if key in r:
+            v = r[key]
+            lines.append(
+                f"{label:30s} {BENCH_SCENARIO}: {v['sim_s']:.2f} s simulated in "
+                f"{v['wall_s']:.2f} s wall, real-time factor {v['rtf']:.1f}"
+            )
+    lines.append(f"graph / batch wall-time ratio: {r['graph_vs_batch_wall_ratio']:.1f}")
+    return "\n".join(lines)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    r = run_bench(quick=args.quick, processes=not args.no_processes)
+    print(format_bench(r))
+    if args.json:
+        Path(args.json).write_text(json.dumps(r, indent=2))
+    return 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("bench", help="measure codec, plant step, hop latency, real-time factors")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.add_argument("--no-processes", action="store_true", help="skip the multi-process run")
+    p.add_argument("--json", help="also write the figures as JSON here")
+    p.set_defaults(func=_cmd_bench)
