@@ -1,0 +1,238 @@
+"""`ebus can-bridge`: the ROS CAN topics <-> any python-can bus (socketcan, virtual, udp_multicast).
+
+The step towards HIL: a real ECU on a CAN bench takes a node's place. Frames are copied, never
+re-encoded, so E2E CRC and alive counters pass through untouched.
+
+Routing (no echo loops by construction). Every DBC sender (VCU, BCU, MCU, BMS) lives on exactly
+one side:
+
+- a *ROS-side* sender's topic ``/can/<sender>_tx`` is forwarded to the bus, frame by frame;
+- a *bus-side* sender's frames read from the bus are published on its topic (the sender the DBC
+  names for the frame ID), one message per poll with every frame read since the last one.
+
+``--bus-nodes MCU ...`` pins the sides (the listed senders are on the bus, all others in ROS).
+Without it the bridge learns them: a sender becomes ROS-side when a non-empty message of its topic
+arrives first, bus-side when one of its frames arrives from the bus first. Then, whatever the bus
+driver loops back, nothing goes round: bus frames of ROS-side senders (our own echoes, or a second
+ECU sending the same IDs) are dropped and counted as ``conflicts``; ROS messages on a bus-side
+sender's topic (the bridge's own publications coming back through its subscription, or a
+conflicting ROS node) are ignored and counted as ``ros_ignored``. The bus is opened with
+``receive_own_messages=False``. Frames with an ID the DBC does not know are counted and dropped
+(there is no topic for them).
+
+The bridge is a realtime component: a lockstep graph waits for every CAN cycle of every sender,
+which a real ECU does not send in lockstep, so run the graph with ``--mode realtime``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from ebus_msgs_py.can import (
+    CanDecodeError,
+    CanMatrix,
+    matrix,
+    pack_can_frame,
+    unpack_can_frames,
+)
+
+ROS, BUS = "ros", "bus"
+
+
+@dataclass
+class BridgeCore:
+    """The routing rules of the bridge, without ROS or a bus (see the module docstring)."""
+
+    bus_nodes: Iterable[str] | None = None
+    can: CanMatrix = field(default_factory=matrix)
+    counters: dict[str, int] = field(
+        default_factory=lambda: dict.fromkeys(
+            (
+                "to_bus",
+                "to_ros",
+                "conflicts",
+                "ros_ignored",
+                "unknown_id",
+                "bad_ros_data",
+                "skipped",
+            ),
+            0,
+        )
+    )
+
+    def __post_init__(self) -> None:
+        self.senders = tuple(sorted({f.sender for f in self.can.frames.values()}))
+        self.side: dict[str, str] = {}
+        self.pinned = self.bus_nodes is not None
+        if self.pinned:
+            pinned = {n.upper() for n in self.bus_nodes}
+            unknown = sorted(pinned - set(self.senders))
+            if unknown:
+                raise ValueError(f"--bus-nodes: {unknown} not DBC senders; known: {self.senders}")
+            self.side = {s: BUS if s in pinned else ROS for s in self.senders}
+
+    def from_ros(self, sender: str, data: bytes) -> list[tuple[int, bytes]]:
+        """Frames of one ROS CAN message of ``sender`` to write to the bus."""
+        if self.side.get(sender) == BUS:
+            self.counters["ros_ignored"] += 1
+            return []
+        try:
+            frames = list(unpack_can_frames(data))
+        except CanDecodeError:
+            self.counters["bad_ros_data"] += 1
+            return []
+        if frames:
+            self.side.setdefault(sender, ROS)
+        self.counters["to_bus"] += len(frames)
+        return frames
+
+    def from_bus(self, frames: Iterable[tuple[int, bytes, bool]]) -> dict[str, bytes]:
+        """Bus frames (id, data, extended) -> {sender: SocketCAN bytes to publish on its topic}."""
+        out: dict[str, list[bytes]] = {}
+        for frame_id, data, extended in frames:
+            try:
+                sender = self.can.by_id(frame_id).sender
+            except CanDecodeError:
+                self.counters["unknown_id"] += 1
+                continue
+            if self.side.setdefault(sender, BUS) != BUS:
+                self.counters["conflicts"] += 1
+                continue
+            out.setdefault(sender, []).append(pack_can_frame(frame_id, data, extended))
+            self.counters["to_ros"] += 1
+        return {s: b"".join(parts) for s, parts in out.items()}
+
+
+def _bus_frames(bus, core: BridgeCore, max_frames: int) -> list[tuple[int, bytes, bool]]:
+    """Drain what the bus holds now (non-blocking), data frames of classic CAN only."""
+    frames = []
+    for _ in range(max_frames):
+        msg = bus.recv(timeout=0.0)
+        if msg is None:
+            break
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_fd or len(msg.data) > 8:
+            core.counters["skipped"] += 1
+            continue
+        frames.append((msg.arbitration_id, bytes(msg.data), bool(msg.is_extended_id)))
+    return frames
+
+
+def make_bridge_node(bus, core: BridgeCore, poll_period_s: float = 0.001, **node_kwargs):
+    """A rclpy node wiring ``core`` between the CAN topics and the python-can ``bus``."""
+    import can
+    from rclpy.node import Node
+
+    from ebus_msgs_py.topics import can_topic_of
+
+    class CanBridgeNode(Node):
+        def __init__(self) -> None:
+            super().__init__("can_bridge", **node_kwargs)
+            self.bus, self.core = bus, core
+            self.pubs = {}
+            for sender in core.senders:
+                t = can_topic_of(sender)
+                self.pubs[sender] = self.create_publisher(t.msg_class, t.relative, t.qos_profile)
+                self.create_subscription(
+                    t.msg_class,
+                    t.relative,
+                    lambda m, s=sender: self._on_ros(s, m),
+                    t.qos_profile,
+                )
+            self.create_timer(poll_period_s, self._poll)
+
+        def _on_ros(self, sender: str, msg) -> None:
+            for frame_id, data in self.core.from_ros(sender, bytes(msg.data)):
+                self.bus.send(
+                    can.Message(
+                        arbitration_id=frame_id,
+                        data=data,
+                        is_extended_id=self.core.can.by_id(frame_id).is_extended,
+                    )
+                )
+
+        def _poll(self) -> None:
+            frames = _bus_frames(self.bus, self.core, max_frames=1000)
+            for sender, data in self.core.from_bus(frames).items():
+                out = self.pubs[sender].msg_type()
+                out.data = data
+                self.pubs[sender].publish(out)
+
+    return CanBridgeNode()
+
+
+def open_bus(interface: str, channel: str, bitrate: int | None = None):
+    """A python-can bus that does not hand back its own frames; ValueError on failure."""
+    import can
+
+    kwargs = {"interface": interface, "channel": channel, "receive_own_messages": False}
+    if bitrate is not None:
+        kwargs["bitrate"] = bitrate
+    try:
+        return can.Bus(**kwargs)
+    except (can.CanError, ImportError, OSError, ValueError, TypeError) as exc:
+        raise ValueError(f"cannot open CAN bus {interface}:{channel}: {exc}") from exc
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    if not args.poll_ms > 0:
+        raise ValueError(f"--poll-ms must be > 0, got {args.poll_ms}")
+    core = BridgeCore(args.bus_nodes)
+    bus = open_bus(args.interface, args.channel, args.bitrate)
+    rclpy.init()
+    node = None
+    try:
+        node = make_bridge_node(bus, core, args.poll_ms / 1000.0)
+        deadline = time.monotonic() + args.duration if args.duration else None
+        while rclpy.ok() and (deadline is None or time.monotonic() < deadline):
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        bus.shutdown()
+        sides = ", ".join(f"{s}:{core.side.get(s, '?')}" for s in core.senders)
+        counts = ", ".join(f"{k} {v}" for k, v in core.counters.items())
+        print(f"ebus can-bridge: {counts} (sides {sides})", file=sys.stderr)
+    return 0
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``ebus can-bridge``."""
+    p = subparsers.add_parser(
+        "can-bridge",
+        help="forward frames between the ROS CAN topics and a python-can bus (HIL bench)",
+        description=__doc__.split("\n\n")[1],
+    )
+    p.add_argument(
+        "--interface",
+        required=True,
+        help="python-can interface: socketcan, virtual, udp_multicast, ...",
+    )
+    p.add_argument(
+        "--channel",
+        required=True,
+        help="bus channel: can0, a virtual channel name, a multicast group",
+    )
+    p.add_argument("--bitrate", type=int, default=None, help="bit/s where the interface needs it")
+    p.add_argument(
+        "--bus-nodes",
+        nargs="+",
+        metavar="NODE",
+        default=None,
+        help="DBC senders on the bus side (e.g. MCU); default: learn from the first traffic",
+    )
+    p.add_argument("--poll-ms", type=float, default=1.0, help="bus poll period, ms (default 1)")
+    p.add_argument(
+        "--duration", type=float, default=None, help="stop after S seconds (default: SIGINT)"
+    )
+    p.set_defaults(func=_cmd)
+    return p
