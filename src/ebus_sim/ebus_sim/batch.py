@@ -83,9 +83,14 @@ class _Ecu:
         return self.stop_at_s >= 0 and t_ns >= self.stop_at_s * 1e9
 
 
-def run_batch(scenario: Scenario, strategy: str, keep_bus_log: bool = False) -> BatchResult:
+def run_batch(
+    scenario: Scenario,
+    strategy: str,
+    keep_bus_log: bool = False,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+) -> BatchResult:
     """Run one scenario through the pure steps; returns series and metrics."""
-    params = node_parameters(scenario, strategy, "lockstep")
+    params = node_parameters(scenario, strategy, "lockstep", overrides)
     p_plant = params["plant"]
     plant_params = load_plant_params(_calibration(p_plant, NODE_KEYS | PLANT_SCENARIO_KEYS))
     sim = PlantSimulator(

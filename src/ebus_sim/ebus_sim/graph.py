@@ -76,10 +76,26 @@ def param_files(scenario: Scenario) -> dict[str, Path]:
     }
 
 
-def node_parameters(scenario: Scenario, strategy: str, mode: str) -> dict[str, dict[str, Any]]:
-    """Every parameter of every node for one run: the parameter files plus the scenario."""
+def node_parameters(
+    scenario: Scenario,
+    strategy: str,
+    mode: str,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Every parameter of every node for one run: the parameter files plus the scenario.
+
+    ``overrides`` ({node: {parameter: value}}, e.g. from `ebus sweep`) replace file values; an
+    override of a parameter the file does not have is refused, naming it.
+    """
     files = param_files(scenario)
     params = {node: load_param_file(files[node], node) for node in NODES}
+    for node, values in (overrides or {}).items():
+        if node not in params:
+            raise ValueError(f"override for unknown node {node!r} (nodes: {', '.join(NODES)})")
+        for k, v in values.items():
+            if k not in params[node]:
+                raise ValueError(f"{node} has no parameter {k!r} in {files[node].name}")
+            params[node][k] = v
     for node in NODES:
         params[node]["mode"] = mode
     p = params["plant"]
@@ -156,6 +172,7 @@ def run_in_process(
     recorder_factory: Callable[[Any], Any] | None = None,
     progress: bool = False,
     domain_id: int | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> GraphRun:
     """Run the graph with every node in one process and one executor.
 
@@ -165,7 +182,7 @@ def run_in_process(
     from rclpy.context import Context
     from rclpy.experimental import EventsExecutor
 
-    params = node_parameters(scenario, strategy, mode)
+    params = node_parameters(scenario, strategy, mode, overrides)
     ctx = Context()
     kwargs = {"domain_id": domain_id} if domain_id is not None else {}
     rclpy.init(context=ctx, **kwargs)
@@ -226,13 +243,14 @@ def run_processes(
     progress: bool = False,
     env: Mapping[str, str] | None = None,
     timeout_s: float = 600.0,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> GraphRun:
     """Run every node in its own OS process; ``record_cmd`` starts a recorder process first.
 
     The plant process exits at the end of the run; the ECUs and the recorder are then stopped
     with SIGINT (the recorder closes its file).
     """
-    params = node_parameters(scenario, strategy, mode)
+    params = node_parameters(scenario, strategy, mode, overrides)
     procs: dict[str, subprocess.Popen] = {}
     run_env = dict(os.environ if env is None else env)
     with tempfile.TemporaryDirectory(prefix="ebus_run_") as tmp:

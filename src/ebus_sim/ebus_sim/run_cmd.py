@@ -8,6 +8,7 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,16 +29,18 @@ class RunOutcome:
     engine: str
     mode: str
     processes: bool
+    series: Any = None  # metrics.RunSeries of the run
 
     @property
     def real_time_factor(self) -> float:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
 
-def run_parameters_json(scenario: Scenario, strategy: str, mode: str) -> str:
+def run_parameters_json(scenario: Scenario, strategy: str, mode: str, overrides=None) -> str:
     from ebus_sim.graph import node_parameters
 
-    return json.dumps(node_parameters(scenario, strategy, mode), sort_keys=True, default=str)
+    params = node_parameters(scenario, strategy, mode, overrides)
+    return json.dumps(params, sort_keys=True, default=str)
 
 
 def run_scenario(
@@ -49,6 +52,7 @@ def run_scenario(
     engine: str = "graph",
     progress: bool = False,
     domain_id: int | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> RunOutcome:
     """Run one scenario and return its metrics (and the MCAP path when recorded)."""
     scenario, text = load(scenario_ref)
@@ -58,12 +62,21 @@ def run_scenario(
     if engine == "batch":
         from ebus_sim.batch import run_batch
 
-        res = run_batch(scenario, strategy)
+        res = run_batch(scenario, strategy, overrides=overrides)
         return RunOutcome(
-            scenario, strategy, res.metrics, None, res.wall_s, res.sim_s, "batch", "lockstep", False
+            scenario,
+            strategy,
+            res.metrics,
+            None,
+            res.wall_s,
+            res.sim_s,
+            "batch",
+            "lockstep",
+            False,
+            res.series,
         )
     from ebus_sim.graph import run_in_process, run_processes
-    from ebus_sim.metrics import metrics_from_mcap
+    from ebus_sim.metrics import compute_metrics, series_from_mcap
     from ebus_sim.recorder import Recorder, record_command
 
     tmpdir = None
@@ -76,7 +89,7 @@ def run_scenario(
     metadata = {
         "scenario": text,
         "strategy": strategy,
-        "parameters": run_parameters_json(scenario, strategy, mode),
+        "parameters": run_parameters_json(scenario, strategy, mode, overrides),
     }
     try:
         if processes:
@@ -86,6 +99,7 @@ def run_scenario(
                 mode,
                 record_cmd=record_command(out_path, metadata),
                 progress=progress,
+                overrides=overrides,
             )
         else:
             res = run_in_process(
@@ -95,9 +109,11 @@ def run_scenario(
                 recorder_factory=lambda ctx: Recorder(out_path, metadata=metadata, context=ctx),
                 progress=progress,
                 domain_id=domain_id,
+                overrides=overrides,
             )
-        metrics = metrics_from_mcap(out_path)
-        sim_s = res.sim_s if res.sim_s == res.sim_s else float(metrics.get("duration_s") or 0.0)
+        series = series_from_mcap(out_path)
+        metrics = compute_metrics(series)
+        sim_s = res.sim_s if res.sim_s == res.sim_s else float(series.t_s[-1])
         return RunOutcome(
             scenario,
             strategy,
@@ -108,6 +124,7 @@ def run_scenario(
             "graph",
             mode,
             processes,
+            series,
         )
     finally:
         if tmpdir is not None:
