@@ -1,0 +1,82 @@
+# BCU calibration (ROS 2 --params-file). Units are in the names; every value has a source or
+# "assumed". Vehicle values are the BCU's own belief about the bus (a real ECU is calibrated, it
+# does not read the simulator's model); keep them aligned with ebus_abs_ws/params/plant_*.yaml.
+bcu:
+  ros__parameters:
+    strategy: proposed                      # DESIGN section 5: proposed | friction_only | regen_only | no_abs | proposed_plus
+    cycle_s: 0.01                           # DBC: GenMsgCycleTime of BCU_MotorTorqueRequest (10 ms)
+    # --- vehicle calibration
+    wheel_radius_m: 0.48                    # 275/70 R22.5 dynamic rolling radius (= plant_laden.yaml wheel.radius_m)
+    wheel_inertia_front_kg_m2: 12.0         # assumed: tyre + rim + disc + hub (= plant wheel.front_inertia_kg_m2)
+    wheel_inertia_rear_kg_m2: 22.0          # assumed: twin tyres + rims + disc + hub (= plant wheel.rear_inertia_kg_m2)
+    powertrain_inertia_motor_kg_m2: 0.4     # assumed: rotor + gearbox input (= plant motor.inertia_kg_m2)
+    driveline_ratio: 6.2                    # assumed: i_g 2.0 * i_0 3.1 (= plant driveline)
+    mass_initial_kg: 15000.0                # assumed: between unladen and laden, refined online
+    mass_min_kg: 11000.0                    # assumed: 12 m e-bus kerb mass minus margin
+    mass_max_kg: 20000.0                    # assumed: 12 m e-bus gross vehicle mass (19.5 t) plus margin
+    mass_estimation_tau_s: 0.3              # assumed: settles within the first 0.5 s of a stop
+    mass_estimation_min_decel_mps2: 1.0     # assumed: below it resistance errors dominate
+    resistance_force_n: 1500.0              # assumed: rolling 0.008 m g (~1.2-1.4 kN) + air drag at ~30 km/h
+    front_axle_load_share: 0.36             # assumed: ~36 % laden, ~35 % unladen (plant cg_to_front_axle_m)
+    cg_height_m: 1.05                       # assumed: laden low-floor bus with roof batteries (plant: 1.05 laden, 1.0 unladen)
+    wheelbase_m: 5.9                        # assumed: typical 12 m low-floor bus
+    track_front_m: 2.1                      # assumed: typical 12 m low-floor bus
+    track_rear_m: 1.8                       # assumed: between twin-tyre centres (= plant track_rear_m)
+    brake_gain_front_nm_per_pa: 0.042       # assumed: end-of-line calibration (= plant brake.torque_gain_front_nm_per_pa)
+    brake_gain_rear_nm_per_pa: 0.036        # assumed: end-of-line calibration (= plant brake.torque_gain_rear_nm_per_pa)
+    brake_threshold_pa: 30000.0             # assumed: push-out pressure (= plant brake.threshold_pressure_pa)
+    gravity_mps2: 9.80665                   # standard gravity
+    # --- estimation
+    slip_speed_eps_mps: 1.0                 # assumed: slip denominator floor near standstill
+    vref_up_gain_1_s: 20.0                  # assumed: a spinning-up wheel corrects v_ref within ~50 ms
+    vref_down_gain_1_s: 0.1                 # assumed: only slow drift correction while braking
+    vref_up_accel_limit_mps2: 3.0           # assumed: a faster wheel may lift v_ref by at most 0.3 g beyond the accelerometer
+    vref_free_gain_1_s: 20.0                # assumed: unbraked wheels roll freely: follow them closely
+    wheel_accel_tau_s: 0.01                 # assumed: one cycle of smoothing of the differentiated wheel speed
+    braking_pressure_pa: 20000.0            # assumed: foot-valve pressure that marks a brake application
+    # --- wheel-speed sensor plausibility
+    sensor_overspeed_margin_mps: 2.0        # assumed: a braked wheel cannot outrun the bus by 2 m/s + 10 %
+    sensor_overspeed_cycles: 3              # assumed: 30 ms of overspeed excludes the sensor
+    sensor_stuck_cycles: 15                 # assumed: 150 ms without a single changed reading
+    sensor_stuck_ref_change_mps: 0.2        # assumed: while v_ref moved by this
+    sensor_zero_speed_mps: 0.3              # assumed: ~1 km/h counts as standing
+    sensor_zero_max_s: 0.3                  # assumed: a released wheel spins up well within 300 ms, even on ice
+    sensor_zero_release_pa: 50000.0         # assumed: chamber below 0.5 bar counts as released
+    sensor_check_min_speed_mps: 3.0         # assumed: no checks near standstill
+    # --- phase-plane law
+    slip_target: 0.12                       # assumed: >= 97 % of peak mu on dry/wet asphalt and snow (Burckhardt)
+    phase_plane_rate_1_s: 20.0              # assumed: k; 50 ms time constant, 5 cycles
+    phase_plane_discrete: true              # ours: exact discrete-time rate at the 10 ms cycle
+    steady_torque_tau_s: 0.05               # assumed: the pneumatic brake follows T_steady, not its noise
+    # --- ABS entry / exit (phase-plane strategies)
+    abs_entry_slip: 0.1                     # assumed: just below lambda*
+    abs_entry_decel_margin_mps2: 4.0        # assumed: wheel decelerates 0.4 g faster than the bus
+    abs_entry_min_slip: 0.05                # assumed: with the decel criterion
+    abs_exit_s: 0.3                         # assumed: driver demand below the ABS torque for 300 ms
+    abs_min_speed_mps: 1.5                  # assumed: ABS off below ~5 km/h (UN R13 checks lock above 15 km/h)
+    # --- rule-based pneumatic ABS (friction_only)
+    rb_release_slip: 0.15                   # assumed: conventional ABS slip threshold
+    rb_decel_margin_mps2: 4.0               # assumed: -a threshold, relative to the body decel
+    rb_reaccel_mps2: 3.0                    # assumed: +a threshold that ends the post-release hold
+    rb_pulse_inflate_s: 0.01                # assumed: one-cycle reapply pulses
+    rb_pulse_hold_s: 0.02                   # assumed: two-cycle holds between pulses
+    rb_exit_s: 0.3                          # assumed: reapply at supply pressure this long ends ABS
+    rb_lock_slip: 0.35                      # assumed: regen_only lock guard
+    # --- pressure control (valve)
+    valve_switch_s: 0.003                   # assumed: ABS modulator solenoid switching time (3 ms)
+    valve_min_pulse_s: 0.01                 # assumed: one cycle; shorter pulses are not reproducible
+    valve_inflate_tau_s: 0.08               # assumed: chamber filling time constant through the modulator
+    valve_exhaust_tau_s: 0.05               # assumed: chamber exhaust time constant (large exhaust port)
+    pressure_deadband_pa: 5000.0            # assumed: 0.05 bar, above the pressure sensor noise
+    # --- regenerative braking
+    regen_ramp_nm_per_s: 20000.0            # assumed: full regen in ~0.15 s, smooth for passengers
+    regen_pre_abs_slip: 0.06                # assumed: friction_only ramps regen out above this rear slip
+    # --- regen_only: motor PID on slip (shaft N m per unit slip; positive output drives)
+    pid_kp_nm: 5000.0                       # assumed: ~ 2 J v k / (r i) at 15 m/s, k = 20 1/s
+    pid_ki_nm_per_s: 25000.0                # assumed: integral time 0.2 s
+    pid_kd_nm_s: 0.0                        # assumed: no derivative (noisy slip rate)
+    # --- proposed_plus
+    regen_bias_nm: 300.0                    # assumed: ~11 % of the motor's 2800 N m peak
+    bias_adapt_tau_s: 0.3                   # assumed: learns the T_steady error in ~0.3 s
+    # --- fail-safe
+    mcu_recovery_s: 1.0                     # assumed: 100 valid MCU_Status frames before regen returns

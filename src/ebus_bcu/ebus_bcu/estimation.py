@@ -1,0 +1,194 @@
+"""What the BCU can know about the motion: reference speed, wheel slip and acceleration, loads.
+
+The BCU never sees ground truth. It has four wheel-speed sensors, the chamber and foot-valve
+pressure sensors, a body accelerometer (``accel_x_mps2``, negative when braking) and a yaw-rate
+sensor, plus the MCU's reported torque. Everything here is a pure function of those.
+
+Conventions: wheel order fl, fr, rl, rr; slip ``lambda = (v - omega r) / max(v, v_eps)``,
+positive in braking; wheel ground speed ``omega r`` in m/s; wheel acceleration ``domega r`` in
+m/s^2 (negative when the wheel slows down).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ebus_bcu.params import BcuParams
+
+LEFT = (True, False, True, False)
+FRONT = (True, True, False, False)
+AXLE_PARTNER = (1, 0, 3, 2)
+
+
+def wheel_ground_speeds_mps(
+    wheel_speed_rad_s: Sequence[float], yaw_rate_rps: float, p: BcuParams
+) -> tuple[float, ...]:
+    """Wheel circumferential speeds moved to the vehicle centre line (yaw-rate corrected).
+
+    In a left turn (yaw rate > 0) the right wheels roll faster by yaw * track / 2.
+    """
+    out = []
+    for i, w in enumerate(wheel_speed_rad_s):
+        half_track = (p.track_front_m if FRONT[i] else p.track_rear_m) / 2.0
+        side = 1.0 if LEFT[i] else -1.0
+        out.append(w * p.wheel_radius_m + side * yaw_rate_rps * half_track)
+    return tuple(out)
+
+
+def slip(v_ref_mps: float, wheel_ground_speed_mps: float, p: BcuParams) -> float:
+    """Longitudinal slip of one wheel, positive in braking, clipped to [-1, 1].
+
+    At standstill (v below v_eps) the denominator is v_eps, so slip stays finite and goes to 0.
+    """
+    s = (v_ref_mps - wheel_ground_speed_mps) / max(v_ref_mps, p.slip_speed_eps_mps)
+    return min(1.0, max(-1.0, s))
+
+
+def reference_speed(
+    v_prev_mps: float,
+    wheel_speeds_mps: Sequence[float],
+    usable: Sequence[bool],
+    accel_x_mps2: float,
+    braking: bool,
+    p: BcuParams,
+) -> float:
+    """Next vehicle reference speed estimate (m/s, >= 0).
+
+    Prediction by the accelerometer; correction by the fastest usable wheel. While braking the
+    wheels run slower than the vehicle (they slip), so the fastest wheel pulls the estimate up
+    firmly but down only weakly (accelerometer drift); a faster wheel may not pull it up faster
+    than ``vref_up_accel_limit_mps2`` beyond the accelerometer (a jumping sensor cannot drag it).
+    Without braking the free-rolling wheels are the truth and the estimate follows them.
+    """
+    dt = p.cycle_s
+    v_pred = v_prev_mps + accel_x_mps2 * dt
+    speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
+    if not speeds:
+        return max(v_pred, 0.0)
+    v_max = max(speeds)
+    err = v_max - v_pred
+    if not braking:
+        v = v_pred + min(1.0, p.vref_free_gain_1_s * dt) * err
+    elif err > 0:
+        v = v_pred + min(min(1.0, p.vref_up_gain_1_s * dt) * err, p.vref_up_accel_limit_mps2 * dt)
+    else:
+        v = v_pred + min(1.0, p.vref_down_gain_1_s * dt) * err
+    return max(v, 0.0)
+
+
+def filtered_derivative(
+    prev_value: float, value: float, prev_rate: float, tau_s: float, dt_s: float
+) -> float:
+    """First-order filtered finite difference (tau 0: the raw difference)."""
+    raw = (value - prev_value) / dt_s
+    a = dt_s / (tau_s + dt_s)
+    return prev_rate + a * (raw - prev_rate)
+
+
+def axle_load_shares(decel_mps2: float, p: BcuParams) -> tuple[float, ...]:
+    """Share of the total weight on each wheel with quasi-static longitudinal load transfer.
+
+    ``decel_mps2`` positive when braking; the shares sum to 1.
+    """
+    transfer = p.cg_height_m / p.wheelbase_m * decel_mps2 / p.gravity_mps2
+    front = min(0.95, max(0.05, p.front_axle_load_share + transfer))
+    return (front / 2, front / 2, (1 - front) / 2, (1 - front) / 2)
+
+
+def pneumatic_torque_nm(pressure_pa: float, gain_nm_per_pa: float, p: BcuParams) -> float:
+    """Brake torque the BCU believes a chamber pressure gives (braking positive)."""
+    return gain_nm_per_pa * max(pressure_pa - p.brake_threshold_pa, 0.0)
+
+
+def pressure_for_torque_pa(torque_nm: float, gain_nm_per_pa: float, p: BcuParams) -> float:
+    """Chamber pressure target for a brake torque (0 = fully released)."""
+    if torque_nm <= 0.0 or gain_nm_per_pa <= 0.0:
+        return 0.0
+    return p.brake_threshold_pa + torque_nm / gain_nm_per_pa
+
+
+def mass_update(
+    m_prev_kg: float,
+    brake_torques_nm: Sequence[float],
+    wheel_accel_mps2: Sequence[float],
+    accel_x_mps2: float,
+    p: BcuParams,
+) -> float:
+    """Online vehicle mass estimate from the braking force balance.
+
+    Sum of tyre forces from the wheel torque balance, F_x r = T_b + J domega, plus the assumed
+    resistance, divided by the measured deceleration, low-passed with ``mass_estimation_tau_s``
+    and bounded to [mass_min_kg, mass_max_kg]. Updated only while decelerating firmly.
+    """
+    decel = -accel_x_mps2
+    if p.mass_estimation_tau_s <= 0.0 or decel < p.mass_estimation_min_decel_mps2:
+        return m_prev_kg
+    r = p.wheel_radius_m
+    force = p.resistance_force_n
+    for tb, acc, j in zip(brake_torques_nm, wheel_accel_mps2, p.wheel_inertia_kg_m2, strict=True):
+        force += (tb + j * acc / r) / r
+    m_raw = min(p.mass_max_kg, max(p.mass_min_kg, force / decel))
+    a = p.cycle_s / (p.mass_estimation_tau_s + p.cycle_s)
+    return m_prev_kg + a * (m_raw - m_prev_kg)
+
+
+@dataclass(frozen=True)
+class SensorHealth:
+    """Plausibility bookkeeping of one wheel-speed sensor."""
+
+    excluded: bool = False
+    overspeed_cycles: int = 0
+    frozen_cycles: int = 0
+    frozen_ref_mps: float = 0.0
+    zero_s: float = 0.0
+
+
+def check_sensor(
+    h: SensorHealth,
+    omega_prev_rad_s: float,
+    omega_rad_s: float,
+    ground_speed_mps: float,
+    v_ref_mps: float,
+    chamber_pressure_pa: float,
+    p: BcuParams,
+) -> SensorHealth:
+    """Update one sensor's plausibility; exclusion is latched (until the BCU restarts).
+
+    Implausible: (a) faster than the reference by more than ``sensor_overspeed_margin_mps`` + 10 %
+    for ``sensor_overspeed_cycles`` (a braked wheel cannot outrun the bus; jumps and spikes);
+    (b) a non-zero reading frozen for ``sensor_stuck_cycles`` while the reference changed by
+    ``sensor_stuck_ref_change_mps``; (c) standing for ``sensor_zero_max_s`` with its brake released
+    while the bus moves (a released wheel spins up within a few tens of ms).
+    """
+    if h.excluded:
+        return h
+    if not math.isfinite(omega_rad_s):
+        return SensorHealth(excluded=True)
+    checking = v_ref_mps > p.sensor_check_min_speed_mps
+    over = checking and ground_speed_mps > 1.1 * v_ref_mps + p.sensor_overspeed_margin_mps
+    overspeed = h.overspeed_cycles + 1 if over else 0
+    if (
+        abs(omega_rad_s - omega_prev_rad_s) < 1e-9
+        and abs(ground_speed_mps) > p.sensor_zero_speed_mps
+    ):
+        frozen = h.frozen_cycles + 1
+        frozen_ref = h.frozen_ref_mps if h.frozen_cycles > 0 else v_ref_mps
+    else:
+        frozen, frozen_ref = 0, v_ref_mps
+    standing = (
+        checking
+        and abs(ground_speed_mps) <= p.sensor_zero_speed_mps
+        and chamber_pressure_pa <= p.sensor_zero_release_pa
+    )
+    zero_s = h.zero_s + p.cycle_s if standing else 0.0
+    excluded = (
+        overspeed >= p.sensor_overspeed_cycles
+        or (
+            frozen >= p.sensor_stuck_cycles
+            and abs(v_ref_mps - frozen_ref) > p.sensor_stuck_ref_change_mps
+        )
+        or zero_s >= p.sensor_zero_max_s
+    )
+    return SensorHealth(excluded, overspeed, frozen, frozen_ref, zero_s)

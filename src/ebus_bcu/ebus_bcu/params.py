@@ -1,0 +1,281 @@
+"""BCU parameters: one frozen object, loaded from a ROS 2 ``--params-file`` YAML or a mapping.
+
+Every field carries its unit in the name and, in its metadata, a one-line description and an
+allowed range; the BCU node declares its ROS parameters from the same metadata, so the file, the
+pure code and the node agree. Nothing has a default here: the values live in
+``ebus_abs_ws/params/bcu.yaml`` (with their source or the word "assumed").
+
+Sign conventions (used throughout ebus_bcu): wheel brake torque positive = braking; motor shaft
+torque positive = driving, negative = regenerative braking; slip positive in braking; pressures
+gauge (0 = atmosphere).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+STRATEGIES = ("proposed", "friction_only", "regen_only", "no_abs", "proposed_plus")
+#: DBC value of the ``Strategy`` signals (BCU_MotorTorqueRequest, BCU_Status).
+STRATEGY_CODE = {name: i for i, name in enumerate(STRATEGIES)}
+NODE_NAME = "bcu"
+
+
+class ParameterError(ValueError):
+    """A parameter file or mapping is wrong; the message names the key."""
+
+
+def _p(doc: str, lo: float | None = None, hi: float | None = None) -> Any:
+    return field(metadata={"doc": doc, "range": (lo, hi)})
+
+
+@dataclass(frozen=True)
+class BcuParams:
+    """Calibration of the brake control unit (SI units; see the module docstring for signs)."""
+
+    strategy: str = _p("ABS / allocation strategy: " + ", ".join(STRATEGIES))
+    cycle_s: float = _p("control cycle", 0.001, 0.05)
+    # --- vehicle calibration (what the BCU believes about the bus)
+    wheel_radius_m: float = _p("dynamic rolling radius", 0.2, 1.0)
+    wheel_inertia_front_kg_m2: float = _p("front wheel + brake drum inertia", 0.1, 100.0)
+    wheel_inertia_rear_kg_m2: float = _p(
+        "rear (twin) wheel + drum + half shaft inertia", 0.1, 100.0
+    )
+    powertrain_inertia_motor_kg_m2: float = _p(
+        "motor rotor + gearbox inertia at the motor shaft", 0.0, 10.0
+    )
+    driveline_ratio: float = _p("motor shaft to axle ratio i_g * i_0", 1.0, 30.0)
+    mass_initial_kg: float = _p("vehicle mass estimate before any braking", 1000.0, 40000.0)
+    mass_min_kg: float = _p("lower bound of the mass estimate (unladen)", 1000.0, 40000.0)
+    mass_max_kg: float = _p("upper bound of the mass estimate (laden)", 1000.0, 40000.0)
+    mass_estimation_tau_s: float = _p(
+        "time constant of the online mass estimate (0 = off)", 0.0, 100.0
+    )
+    mass_estimation_min_decel_mps2: float = _p("decel above which the mass is estimated", 0.1, 10.0)
+    resistance_force_n: float = _p(
+        "rolling + air resistance assumed in the mass estimate", 0.0, 20000.0
+    )
+    front_axle_load_share: float = _p("static front axle share of the weight", 0.1, 0.9)
+    cg_height_m: float = _p("centre of gravity height", 0.2, 3.0)
+    wheelbase_m: float = _p("wheelbase", 1.0, 10.0)
+    track_front_m: float = _p("front track (yaw-rate correction of wheel speeds)", 0.5, 3.5)
+    track_rear_m: float = _p("rear track (yaw-rate correction of wheel speeds)", 0.5, 3.5)
+    brake_gain_front_nm_per_pa: float = _p(
+        "front brake torque per chamber pressure above threshold", 0.0, 1.0
+    )
+    brake_gain_rear_nm_per_pa: float = _p(
+        "rear brake torque per chamber pressure above threshold", 0.0, 1.0
+    )
+    brake_threshold_pa: float = _p("chamber pressure at which the shoes touch", 0.0, 3e5)
+    gravity_mps2: float = _p("gravitational acceleration", 9.0, 10.0)
+    # --- estimation
+    slip_speed_eps_mps: float = _p("v_eps in lambda = (v - omega r) / max(v, v_eps)", 0.01, 10.0)
+    vref_up_gain_1_s: float = _p(
+        "reference speed correction gain towards a faster wheel", 0.0, 1000.0
+    )
+    vref_down_gain_1_s: float = _p(
+        "reference speed correction gain towards a slower fastest wheel", 0.0, 100.0
+    )
+    vref_up_accel_limit_mps2: float = _p(
+        "max rate a faster wheel may pull the reference up, beyond the accelerometer", 0.0, 100.0
+    )
+    vref_free_gain_1_s: float = _p(
+        "reference speed gain to the fastest wheel when not braking", 0.0, 1000.0
+    )
+    wheel_accel_tau_s: float = _p("time constant of the wheel acceleration filter", 0.0, 1.0)
+    braking_pressure_pa: float = _p("foot-valve pressure above which the driver brakes", 0.0, 5e5)
+    # --- wheel-speed sensor plausibility
+    sensor_overspeed_margin_mps: float = _p(
+        "a wheel faster than v_ref by this (plus 10 %) is implausible", 0.1, 50.0
+    )
+    sensor_overspeed_cycles: int = _p("cycles of overspeed before a sensor is excluded", 1, 1000)
+    sensor_stuck_cycles: int = _p(
+        "cycles of an unchanged non-zero reading before 'stuck'", 2, 10000
+    )
+    sensor_stuck_ref_change_mps: float = _p(
+        "v_ref change during a frozen reading that proves it stuck", 0.01, 50.0
+    )
+    sensor_zero_speed_mps: float = _p("wheel ground speed counted as standing", 0.0, 5.0)
+    sensor_zero_max_s: float = _p(
+        "time a wheel may stand with its brake released while v_ref is high", 0.01, 10.0
+    )
+    sensor_zero_release_pa: float = _p("chamber pressure counted as released", 0.0, 3e5)
+    sensor_check_min_speed_mps: float = _p("v_ref above which sensors are checked", 0.0, 50.0)
+    # --- phase-plane law
+    slip_target: float = _p("lambda*, the target slip", 0.01, 0.5)
+    phase_plane_rate_1_s: float = _p(
+        "k, first-order convergence rate of the slip error", 0.1, 500.0
+    )
+    phase_plane_discrete: bool = _p("use the exact discrete-time rate (1 - exp(-k dt)) / dt")
+    steady_torque_tau_s: float = _p("low-pass of T_steady before the pneumatic target", 0.0, 1.0)
+    # --- ABS entry / exit (phase-plane strategies)
+    abs_entry_slip: float = _p("slip that starts ABS on a wheel", 0.01, 0.9)
+    abs_entry_decel_margin_mps2: float = _p(
+        "wheel decel beyond the body decel that starts ABS", 0.1, 100.0
+    )
+    abs_entry_min_slip: float = _p("slip needed with the decel criterion", 0.0, 0.9)
+    abs_exit_s: float = _p(
+        "time the driver demand must stay below the ABS torque to leave ABS", 0.0, 10.0
+    )
+    abs_min_speed_mps: float = _p(
+        "below this reference speed ABS is off (wheels may lock)", 0.0, 10.0
+    )
+    # --- rule-based pneumatic ABS (friction_only; front of regen_only; lock guard)
+    rb_release_slip: float = _p("slip that starts a pressure release", 0.01, 0.9)
+    rb_decel_margin_mps2: float = _p(
+        "wheel decel beyond the body decel that holds pressure (-a)", 0.1, 100.0
+    )
+    rb_reaccel_mps2: float = _p(
+        "wheel acceleration that ends the post-release hold (+a)", 0.0, 100.0
+    )
+    rb_pulse_inflate_s: float = _p("inflate pulse length of the stepped reapply", 0.001, 1.0)
+    rb_pulse_hold_s: float = _p("hold length between reapply pulses", 0.0, 1.0)
+    rb_exit_s: float = _p(
+        "stepped reapply at full supply pressure for this long ends ABS", 0.0, 10.0
+    )
+    rb_lock_slip: float = _p(
+        "lock guard slip (regen_only rear): release the friction brake above it", 0.05, 1.0
+    )
+    # --- pressure control (valve)
+    valve_switch_s: float = _p(
+        "solenoid switching time (lost flow time after a state change)", 0.0, 0.05
+    )
+    valve_min_pulse_s: float = _p("shortest time a valve state is kept", 0.0, 0.1)
+    valve_inflate_tau_s: float = _p(
+        "chamber filling time constant (towards supply pressure)", 0.001, 5.0
+    )
+    valve_exhaust_tau_s: float = _p(
+        "chamber exhaust time constant (towards atmosphere)", 0.001, 5.0
+    )
+    pressure_deadband_pa: float = _p("pressure error below which the valve holds", 0.0, 2e5)
+    # --- regenerative braking
+    regen_ramp_nm_per_s: float = _p("max change of the regen request (shaft)", 1.0, 1e6)
+    regen_pre_abs_slip: float = _p(
+        "rear slip at which friction_only starts ramping regen out", 0.0, 0.9
+    )
+    # --- regen_only: motor PID on slip (shaft N m per unit slip; positive output drives)
+    pid_kp_nm: float = _p("proportional gain", 0.0, 1e6)
+    pid_ki_nm_per_s: float = _p("integral gain", 0.0, 1e7)
+    pid_kd_nm_s: float = _p("derivative gain", 0.0, 1e5)
+    # --- proposed_plus
+    regen_bias_nm: float = _p(
+        "fixed regen bias of the motor during ABS (shaft, magnitude)", 0.0, 4000.0
+    )
+    bias_adapt_tau_s: float = _p(
+        "time constant of the adaptive de-bias of T_steady (0 = off)", 0.0, 10.0
+    )
+    # --- fail-safe
+    mcu_recovery_s: float = _p(
+        "valid MCU status needed to leave the fallback (outside ABS)", 0.0, 100.0
+    )
+
+    def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise ParameterError(f"strategy: {self.strategy!r} is not one of {STRATEGIES}")
+        for f in dataclasses.fields(self):
+            lo, hi = f.metadata["range"]
+            value = getattr(self, f.name)
+            if lo is None:
+                continue
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ParameterError(f"{f.name}: {value!r} is not a finite number")
+            if not lo <= value <= hi:
+                raise ParameterError(f"{f.name}: {value!r} outside [{lo:g}, {hi:g}]")
+        if not self.mass_min_kg <= self.mass_initial_kg <= self.mass_max_kg:
+            raise ParameterError("mass_initial_kg: must lie within [mass_min_kg, mass_max_kg]")
+
+    # --- derived calibration, per wheel in the order fl, fr, rl, rr
+    @property
+    def lambda_star(self) -> float:
+        """The target slip lambda* (alias of ``slip_target``, the name metrics use)."""
+        return self.slip_target
+
+    @property
+    def rear_common_inertia_kg_m2(self) -> float:
+        """Inertia one rear wheel sees when both rear wheels turn together (open differential:
+        the motor's reflected inertia J_m i^2 is shared by the two wheels in common mode)."""
+        return (
+            self.wheel_inertia_rear_kg_m2
+            + self.powertrain_inertia_motor_kg_m2 * self.driveline_ratio**2 / 2.0
+        )
+
+    @property
+    def wheel_inertia_kg_m2(self) -> tuple[float, float, float, float]:
+        jf, jr = self.wheel_inertia_front_kg_m2, self.rear_common_inertia_kg_m2
+        return (jf, jf, jr, jr)
+
+    @property
+    def brake_gain_nm_per_pa(self) -> tuple[float, float, float, float]:
+        kf, kr = self.brake_gain_front_nm_per_pa, self.brake_gain_rear_nm_per_pa
+        return (kf, kf, kr, kr)
+
+
+FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(BcuParams)}
+
+
+def default_params_path() -> Path:
+    """``ebus_abs_ws/params/bcu.yaml`` of the source tree this package lives in."""
+    return Path(__file__).resolve().parents[3] / "ebus_abs_ws" / "params" / "bcu.yaml"
+
+
+def _coerce(name: str, value: Any) -> Any:
+    kind = FIELD_TYPES[name]
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ParameterError(f"{name}: expected true/false, got {value!r}")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ParameterError(f"{name}: expected a string, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{name}: expected a number, got {value!r}")
+    if kind == "int":
+        if float(value) != int(value):
+            raise ParameterError(f"{name}: expected an integer, got {value!r}")
+        return int(value)
+    return float(value)
+
+
+def load_bcu_params(
+    source: str | Path | Mapping[str, Any] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> BcuParams:
+    """Load and check the BCU parameters.
+
+    ``source``: a path to a ROS 2 params file (``bcu: ros__parameters: {...}``), the same
+    structure as a mapping, or a flat mapping of the fields; None reads `default_params_path()`.
+    ``overrides`` replace single values (e.g. ``{"strategy": "friction_only"}``). Unknown and
+    missing keys, wrong types and out-of-range values raise `ParameterError` naming the key.
+    """
+    if source is None:
+        source = default_params_path()
+    if isinstance(source, (str, Path)):
+        try:
+            data = yaml.safe_load(Path(source).read_text())
+        except OSError as exc:
+            raise ParameterError(f"cannot read BCU parameter file {source}: {exc}") from exc
+    else:
+        data = dict(source)
+    if isinstance(data, Mapping) and NODE_NAME in data:
+        data = data[NODE_NAME]
+        if not isinstance(data, Mapping) or "ros__parameters" not in data:
+            raise ParameterError(f"{NODE_NAME}: expected a 'ros__parameters' mapping")
+        data = data["ros__parameters"]
+    if not isinstance(data, Mapping):
+        raise ParameterError("BCU parameters: expected a mapping")
+    values = dict(data)
+    values.update(overrides or {})
+    unknown = sorted(set(values) - set(FIELD_TYPES))
+    if unknown:
+        raise ParameterError(f"unknown BCU parameter(s): {', '.join(unknown)}")
+    missing = sorted(set(FIELD_TYPES) - set(values))
+    if missing:
+        raise ParameterError(f"missing BCU parameter(s): {', '.join(missing)}")
+    return BcuParams(**{k: _coerce(k, v) for k, v in values.items()})
