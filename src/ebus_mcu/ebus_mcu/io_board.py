@@ -1,0 +1,52 @@
+"""The simulator's I/O card for an MCU outside ROS (see ebus_mcu.bench): /io/motor in, the
+torque command line out. Only I/O; the MCU's CAN goes through `ebus can-bridge`."""
+
+from __future__ import annotations
+
+import threading
+
+from rclpy.node import Node
+
+from ebus_mcu.app import McuIoInputs, McuIoOutputs
+from ebus_msgs_py.io import InputError, joint_state, read_joint
+from ebus_msgs_py.topics import IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
+
+
+class McuIoBoard(Node):
+    """Latest /io/motor for the bench MCU; publishes its torque command when it is written.
+
+    ``io_in``/``io_out`` are thread-safe: the bench MCU calls them from its own task thread.
+    Output stamps are this node's ROS clock (sim time when the plant publishes /clock).
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("mcu_io_board", **kwargs)
+        self._lock = threading.Lock()
+        self._latest: McuIoInputs | None = None
+        self.rejected_inputs = 0
+        self.pub = self.create_publisher(
+            IO_MOTOR_TORQUE_CMD.msg_class,
+            IO_MOTOR_TORQUE_CMD.relative,
+            IO_MOTOR_TORQUE_CMD.qos_profile,
+        )
+        self.create_subscription(
+            IO_MOTOR.msg_class, IO_MOTOR.relative, self._on_motor, IO_MOTOR.qos_profile
+        )
+
+    def _on_motor(self, msg) -> None:
+        try:
+            (speed,) = read_joint(msg, MOTOR_CHANNEL, "velocity", IO_MOTOR.name)
+            (torque,) = read_joint(msg, MOTOR_CHANNEL, "effort", IO_MOTOR.name)
+        except InputError:
+            self.rejected_inputs += 1
+            return
+        with self._lock:
+            self._latest = McuIoInputs(speed, torque)
+
+    def io_in(self) -> McuIoInputs | None:
+        with self._lock:
+            return self._latest
+
+    def io_out(self, out: McuIoOutputs) -> None:
+        t_ns = self.get_clock().now().nanoseconds
+        self.pub.publish(joint_state(t_ns, MOTOR_CHANNEL, effort=[out.torque_cmd_nm]))
