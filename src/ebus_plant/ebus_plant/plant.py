@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from typing import NamedTuple
 
 from .params import PlantParams
 from .road import Road
@@ -54,6 +54,9 @@ from .road import Road
 Quad = tuple[float, float, float, float]
 
 INFLATE, HOLD, EXHAUST = 1, 0, -1
+
+# builds a PlantState without the Python-level NamedTuple __new__ (a C call; hot path only)
+_new_state = tuple.__new__
 
 
 @dataclass(frozen=True)
@@ -71,9 +74,12 @@ class PlantInputs:
     steer_rad: float = 0.0
 
 
-@dataclass(frozen=True)
-class PlantState:
-    """Full plant state plus the last step's tyre outputs and energy accumulators."""
+class PlantState(NamedTuple):
+    """Full plant state plus the last step's tyre outputs and energy accumulators.
+
+    An immutable NamedTuple rather than a frozen dataclass: it is rebuilt every 1 kHz step and a
+    34-field frozen dataclass costs ~8 us to construct, a NamedTuple ~1 us. Use ``_replace``.
+    """
 
     t_s: float
     x_m: float
@@ -195,10 +201,46 @@ class _Consts:
     dp_per_kg: float  # gamma R T / V
     area_in: float
     area_out: float
+    p_atm: float
+    p_thr: float
+    p_full: float
+    dead_time: float
+    n_sub: int
+    steer_max: float
+    steer_rate: float
+    ratio: float
+    ocv_table: tuple[float, ...]
+    r_int: float
+    i_chg: float
+    i_dis: float
+    p_chg: float
+    p_dis: float
+    inv_charge: float  # 1 / (3600 * capacity_ah)
+    t_max: float
+    p_max: float
+    w_fade0: float
+    w_fade1: float
+    eta: float
+    tau_m: float
+    k_long: float  # m h / L / 2: per-wheel longitudinal transfer per m/s^2
+    k_lat_f: float
+    k_lat_r: float
+    r: float
+    veps: float
+    ky: float
+    sigma: float
+    vfade: float
+    m: float
+    iz: float
+    k_drag: float
+    f_r: float
 
 
-@lru_cache(maxsize=32)
 def _consts(p: PlantParams) -> _Consts:
+    return p.derived  # built once per parameter set (cached on the params object)
+
+
+def build_consts(p: PlantParams) -> _Consts:
     a = p.vehicle_cg_to_front_axle_m
     b = p.vehicle_wheelbase_m - a
     bf = 0.5 * p.vehicle_track_front_m
@@ -206,6 +248,9 @@ def _consts(p: PlantParams) -> _Consts:
     g = p.brake_air_heat_capacity_ratio
     rt = p.brake_air_gas_constant_j_kg_k * p.brake_air_temperature_k
     fzf, fzr = p.static_axle_load_n
+    m = p.vehicle_mass_kg
+    hcg = p.vehicle_cg_height_m
+    big_l = p.vehicle_wheelbase_m
     cd = p.brake_valve_discharge_coefficient
     return _Consts(
         wheel_x=(a, a, -b, -b),
@@ -232,6 +277,42 @@ def _consts(p: PlantParams) -> _Consts:
         dp_per_kg=g * rt / p.brake_chamber_volume_m3,
         area_in=cd * p.brake_valve_inflate_area_m2,
         area_out=cd * p.brake_valve_exhaust_area_m2,
+        p_atm=p.brake_atmospheric_pressure_abs_pa,
+        p_thr=p.brake_threshold_pressure_pa,
+        p_full=p.brake_full_pedal_pressure_pa,
+        dead_time=p.brake_line_dead_time_s,
+        n_sub=p.solver_pneumatic_substeps,
+        steer_max=p.driver_steer_max_rad,
+        steer_rate=p.driver_steer_rate_max_rad_s,
+        ratio=p.driveline_ratio,
+        ocv_table=p.battery_ocv_table_v,
+        r_int=p.battery_internal_resistance_ohm,
+        i_chg=p.battery_max_charge_current_a,
+        i_dis=p.battery_max_discharge_current_a,
+        p_chg=p.battery_max_charge_power_w,
+        p_dis=p.battery_max_discharge_power_w,
+        inv_charge=1.0 / (3600.0 * p.battery_capacity_ah),
+        t_max=p.motor_max_torque_nm,
+        p_max=p.motor_max_power_w,
+        w_fade0=p.motor_regen_fade_zero_speed_rad_s,
+        w_fade1=p.motor_regen_fade_full_speed_rad_s,
+        eta=p.motor_efficiency,
+        tau_m=p.motor_torque_time_constant_s,
+        k_long=m * hcg / big_l * 0.5,
+        k_lat_f=m * hcg * b / big_l / p.vehicle_track_front_m,
+        k_lat_r=m * hcg * a / big_l / p.vehicle_track_rear_m,
+        r=p.wheel_radius_m,
+        veps=p.tyre_min_slip_speed_mps,
+        ky=p.tyre_lateral_slip_scale,
+        sigma=p.tyre_relaxation_length_m,
+        vfade=p.tyre_relaxation_fade_speed_mps,
+        m=m,
+        iz=p.vehicle_yaw_inertia_kg_m2,
+        k_drag=0.5
+        * p.vehicle_air_density_kg_m3
+        * p.vehicle_drag_coefficient
+        * p.vehicle_frontal_area_m2,
+        f_r=p.vehicle_rolling_resistance_coefficient,
     )
 
 
@@ -355,22 +436,26 @@ def initial_state(p: PlantParams, initial_speed_mps: float, soc: float) -> Plant
 
 
 def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float) -> PlantState:
-    """Advance the plant by one fixed step ``dt_s`` (1 ms nominal). Pure and deterministic."""
-    c = _consts(p)
+    """Advance the plant by one fixed step ``dt_s`` (1 ms nominal). Pure and deterministic.
+
+    Written for speed (<= 40 us at 1 kHz is the budget): plain floats, conditionals instead of
+    the (slow, in CPython 3.11) multi-argument min/max, constants precomputed per parameter set.
+    """
+    c = p.derived
     dt = dt_s
-    exp = math.exp
     sqrt = math.sqrt
-    cos = math.cos
-    sin = math.sin
 
     # --- steering system (rate limited) and foot valve with the line dead time
-    smax = p.driver_steer_max_rad
-    target = min(max(u.steer_rad, -smax), smax)
-    dmax = p.driver_steer_rate_max_rad_s * dt
-    steer = s.steer_rad + min(max(target - s.steer_rad, -dmax), dmax)
-    pedal = min(max(u.pedal, 0.0), 1.0)
-    p_fv = pedal * p.brake_full_pedal_pressure_pa
-    n_delay = round(p.brake_line_dead_time_s / dt)
+    smax = c.steer_max
+    target = u.steer_rad
+    target = smax if target > smax else (-smax if target < -smax else target)
+    dmax = c.steer_rate * dt
+    ds = target - s.steer_rad
+    steer = s.steer_rad + (dmax if ds > dmax else (-dmax if ds < -dmax else ds))
+    pedal = u.pedal
+    pedal = 1.0 if pedal > 1.0 else (0.0 if pedal < 0.0 else pedal)
+    p_fv = pedal * c.p_full
+    n_delay = int(c.dead_time / dt + 0.5)
     line = s.line_pressure_pa
     if n_delay == 0:
         supply = p_fv
@@ -382,73 +467,130 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
         new_line = (*line[1:], p_fv)
 
     # --- pneumatic chambers (absolute pressures inside)
-    p_atm = p.brake_atmospheric_pressure_abs_pa
+    p_atm = c.p_atm
     sup_abs = supply + p_atm
-    n_sub = p.solver_pneumatic_substeps
-    h = dt / n_sub
-    k_dp = c.dp_per_kg * h
+    n_sub = c.n_sub
+    k_dp = c.dp_per_kg * dt / n_sub
     p_crit = c.p_crit
     k_ch = c.flow_k_choked
     k_sub = c.flow_k_sub
     ea = c.exp_a
     eb = c.exp_b
+    p_thr = c.p_thr
+    kb = c.brake_gain
     pres = []
+    tcap = []
     for i in range(4):
         pc = s.chamber_pressure_pa[i] + p_atm
         cmd = u.valve_cmd[i]
-        if cmd == INFLATE:
-            tgt = sup_abs
-            area = c.area_in
-        elif cmd == EXHAUST:
-            tgt = p_atm
-            area = c.area_out
-        else:
-            pres.append(pc - p_atm)
-            continue
-        for _ in range(n_sub):
-            if pc == tgt:
-                break
-            if tgt > pc:
-                pr = pc / tgt
-                psi = k_ch if pr <= p_crit else k_sub * sqrt(max(pr**ea - pr**eb, 0.0))
-                pc = min(pc + k_dp * area * tgt * psi, tgt)
+        if cmd in (INFLATE, EXHAUST):
+            if cmd == INFLATE:
+                tgt = sup_abs
+                ka = k_dp * c.area_in
             else:
-                pr = tgt / pc
-                psi = k_ch if pr <= p_crit else k_sub * sqrt(max(pr**ea - pr**eb, 0.0))
-                pc = max(pc - k_dp * area * pc * psi, tgt)
-        pres.append(pc - p_atm)
-    p_thr = p.brake_threshold_pressure_pa
-    kb = c.brake_gain
-    tcap = [kb[i] * (pres[i] - p_thr) if pres[i] > p_thr else 0.0 for i in range(4)]
+                tgt = p_atm
+                ka = k_dp * c.area_out
+            for _ in range(n_sub):
+                if pc == tgt:
+                    break
+                if tgt > pc:
+                    pr = pc / tgt
+                    if pr <= p_crit:
+                        psi = k_ch
+                    else:
+                        d = pr**ea - pr**eb
+                        psi = k_sub * sqrt(d) if d > 0.0 else 0.0
+                    pc += ka * tgt * psi
+                    if pc > tgt:
+                        pc = tgt
+                else:
+                    pr = tgt / pc
+                    if pr <= p_crit:
+                        psi = k_ch
+                    else:
+                        d = pr**ea - pr**eb
+                        psi = k_sub * sqrt(d) if d > 0.0 else 0.0
+                    pc -= ka * pc * psi
+                    if pc < tgt:
+                        pc = tgt
+        pg = pc - p_atm
+        pres.append(pg)
+        tcap.append(kb[i] * (pg - p_thr) if pg > p_thr else 0.0)
 
-    # --- motor: envelope, first-order lag, envelope again
-    ratio = p.driveline_ratio
+    # --- battery limits and motor: envelope, first-order lag, envelope again
+    ratio = c.ratio
     om = s.wheel_speed_rad_s
-    w_m = ratio * 0.5 * (om[2] + om[3])
+    om0, om1, om2, om3 = om
+    w_m = ratio * 0.5 * (om2 + om3)
     soc = s.battery_soc
-    t_regen, t_drive = motor_torque_limits_nm(p, w_m, soc)
-    lo, hi = (-t_regen, t_drive) if w_m >= 0.0 else (-t_drive, t_regen)
-    t_cmd = min(max(u.motor_torque_cmd_nm, lo), hi)
-    alpha = dt / p.motor_torque_time_constant_s
+    sx = (1.0 if soc > 1.0 else (0.0 if soc < 0.0 else soc)) * 10.0
+    k = int(sx)
+    if k > 9:
+        k = 9
+    tab = c.ocv_table
+    ocv = tab[k] + (tab[k + 1] - tab[k]) * (sx - k)
+    rin = c.r_int
+    if soc < 1.0:
+        p_chg = (ocv + rin * c.i_chg) * c.i_chg
+        if p_chg > c.p_chg:
+            p_chg = c.p_chg
+    else:
+        p_chg = 0.0
+    if soc > 0.0:
+        p_dis = (ocv - rin * c.i_dis) * c.i_dis
+        if p_dis > c.p_dis:
+            p_dis = c.p_dis
+        if p_dis < 0.0:
+            p_dis = 0.0
+    else:
+        p_dis = 0.0
+    aw = w_m if w_m >= 0.0 else -w_m
+    t_env = c.t_max
+    if aw * t_env > c.p_max:
+        t_env = c.p_max / aw
+    if aw <= c.w_fade0:
+        t_regen = 0.0
+    elif aw >= c.w_fade1:
+        t_regen = t_env
+    else:
+        t_regen = t_env * (aw - c.w_fade0) / (c.w_fade1 - c.w_fade0)
+    t_drive = t_env
+    eta = c.eta
+    if aw > 0.0:
+        lim = p_chg / (eta * aw)
+        if lim < t_regen:
+            t_regen = lim
+        lim = p_dis * eta / aw
+        if lim < t_drive:
+            t_drive = lim
+    if w_m >= 0.0:
+        lo = -t_regen
+        hi = t_drive
+    else:
+        lo = -t_drive
+        hi = t_regen
+    t_cmd = u.motor_torque_cmd_nm
+    t_cmd = hi if t_cmd > hi else (lo if t_cmd < lo else t_cmd)
+    alpha = dt / c.tau_m
     tm = s.motor_torque_nm
-    tm = tm + (t_cmd - tm) * (alpha if alpha < 1.0 else 1.0)
-    tm = min(max(tm, lo), hi)
+    tm += (t_cmd - tm) * (alpha if alpha < 1.0 else 1.0)
+    tm = hi if tm > hi else (lo if tm < lo else tm)
 
     # --- normal loads (quasi-static transfer from last step's accelerations)
-    m = p.vehicle_mass_kg
-    hcg = p.vehicle_cg_height_m
-    big_l = p.vehicle_wheelbase_m
-    a_cg = p.vehicle_cg_to_front_axle_m
-    dlong = m * s.accel_x_mps2 * hcg / big_l * 0.5
-    mayh = m * s.accel_y_mps2 * hcg
-    dlat_f = mayh * (big_l - a_cg) / big_l / p.vehicle_track_front_m
-    dlat_r = mayh * a_cg / big_l / p.vehicle_track_rear_m
+    dlong = c.k_long * s.accel_x_mps2
+    ay = s.accel_y_mps2
+    dlat_f = c.k_lat_f * ay
+    dlat_r = c.k_lat_r * ay
     fzs = c.fz_static
+    f0 = fzs[0] - dlong - dlat_f
+    f1 = fzs[1] - dlong + dlat_f
+    f2 = fzs[2] + dlong - dlat_r
+    f3 = fzs[3] + dlong + dlat_r
     fz = (
-        max(fzs[0] - dlong - dlat_f, 0.0),
-        max(fzs[1] - dlong + dlat_f, 0.0),
-        max(fzs[2] + dlong - dlat_r, 0.0),
-        max(fzs[3] + dlong + dlat_r, 0.0),
+        f0 if f0 > 0.0 else 0.0,
+        f1 if f1 > 0.0 else 0.0,
+        f2 if f2 > 0.0 else 0.0,
+        f3 if f3 > 0.0 else 0.0,
     )
 
     # --- tyres at the old state
@@ -456,31 +598,38 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     vy = s.vy_mps
     yr = s.yaw_rate_rps
     psi_yaw = s.yaw_rad
-    cpsi = cos(psi_yaw)
-    spsi = sin(psi_yaw)
-    cd_ = cos(steer)
-    sd_ = sin(steer)
-    r = p.wheel_radius_m
-    veps = p.tyre_min_slip_speed_mps
-    ky = p.tyre_lateral_slip_scale
-    sigma = p.tyre_relaxation_length_m
+    cd_ = math.cos(steer)
+    sd_ = math.sin(steer)
+    r = c.r
+    veps = c.veps
+    ky = c.ky
+    sigma = c.sigma
+    vfade = c.vfade
     wx = c.wheel_x
     wy = c.wheel_y
     lam_r = s.relaxed_slip
-    fxb = [0.0] * 4  # braking-positive longitudinal force
-    fyw = [0.0] * 4  # lateral force opposing the lateral slip
-    dmp = [0.0] * 4  # d(r F_xb)/d(-omega) >= 0 (implicit damping)
-    lam_pred = [0.0] * 4
-    relax_a = [1.0] * 4
-    dens = [1.0] * 4
-    vlong = [0.0] * 4
-    dlv = [0.0] * 4
-    kvx = [0.0] * 4  # d F_xb / d v_x >= 0
-    vfade = p.tyre_relaxation_fade_speed_mps
-    x0 = s.x_m
-    y0 = s.y_m
-    uniform = road.kind == "uniform"
-    surf_u = road.a
+    exp = math.exp
+    # road: each wheel sees the surface under its contact patch (Road.surface_at, inlined)
+    road_kind = road.kind
+    uniform = road_kind == "uniform"
+    split = road_kind == "split"
+    sa = road.a
+    sb = road.b
+    sc1, sc2, sc3 = sa.c1, sa.c2, sa.c3
+    if not uniform:
+        cpsi = math.cos(psi_yaw)
+        spsi = math.sin(psi_yaw)
+        x0 = s.x_m
+        y0 = s.y_m
+        at_m = road.at_m
+    fxb = []  # braking-positive longitudinal force (before the implicit corrections)
+    fyw = []  # lateral force opposing the lateral slip
+    dmp = []  # d(r F_xb)/d(-omega) >= 0 (implicit damping of the wheel)
+    kvx = []  # d F_xb / d v_x >= 0 (implicit damping of the body)
+    lam_pred = []
+    relax_a = []
+    dens = []
+    vlong = []
     for i in range(4):
         xi = wx[i]
         yi = wy[i]
@@ -488,71 +637,80 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
         vyi = vy + yr * xi
         if i < 2:
             vl = vxi * cd_ + vyi * sd_
-            vt = -vxi * sd_ + vyi * cd_
+            vt = vyi * cd_ - vxi * sd_
         else:
             vl = vxi
             vt = vyi
-        vlong[i] = vl
+        vlong.append(vl)
         wr = om[i] * r
-        avl = abs(vl)
-        den = max(avl, abs(wr), veps)
-        dens[i] = den
+        avl = vl if vl >= 0.0 else -vl
+        awr = wr if wr >= 0.0 else -wr
+        den = avl if avl > awr else awr
+        if den < veps:
+            den = veps
+        dens.append(den)
         lam = (vl - wr) / den
         # d lambda / d v_x (for the implicit body update)
-        dlv[i] = ((wr / vl) / den if den == avl else 1.0 / den) if avl > 0.0 else 1.0 / den
+        dlv = (wr / vl) / den if (den == avl and avl > 0.0) else 1.0 / den
         if sigma > 0.0:
             # the lag fades out towards standstill, where a stored slip would push the bus
-            ai = dt * avl / sigma + (1.0 - avl / vfade if avl < vfade else 0.0)
+            ai = dt * avl / sigma
+            if avl < vfade:
+                ai += 1.0 - avl / vfade
             if ai > 1.0:
                 ai = 1.0
-            relax_a[i] = ai
             lam = lam_r[i] + ai * (lam - lam_r[i])
         else:
             ai = 1.0
-        lam_pred[i] = lam
-        sy = ky * vt / max(avl, veps)
-        sf = (
-            surf_u
-            if uniform
-            else road.surface_at(x0 + xi * cpsi - yi * spsi, y0 + xi * spsi + yi * cpsi)
-        )
+        relax_a.append(ai)
+        lam_pred.append(lam)
+        sy = ky * vt / (avl if avl > veps else veps)
+        if not uniform:
+            if split:
+                sf = sa if y0 + xi * spsi + yi * cpsi >= 0.0 else sb
+            else:
+                sf = sa if x0 + xi * cpsi - yi * spsi < at_m else sb
+            sc1, sc2, sc3 = sf.c1, sf.c2, sf.c3
         fzi = fz[i]
         sres = sqrt(lam * lam + sy * sy)
         if sres > 1e-9:
-            sc = sres if sres < 1.0 else 1.0
-            e = exp(-sf.c2 * sc)
-            mu = sf.c1 * (1.0 - e) - sf.c3 * sc
-            dmu = sf.c1 * sf.c2 * e - sf.c3 if sres < 1.0 else 0.0
-            if dmu < 0.0:
+            if sres < 1.0:
+                e = exp(-sc2 * sres)
+                mu = sc1 * (1.0 - e) - sc3 * sres
+                dmu = sc1 * sc2 * e - sc3
+                if dmu < 0.0:
+                    dmu = 0.0
+            else:
+                mu = sc1 * (1.0 - exp(-sc2)) - sc3
                 dmu = 0.0
             fres = mu * fzi / sres
-            fxb[i] = fres * lam
-            fyw[i] = fres * sy
+            fxb.append(fres * lam)
+            fyw.append(fres * sy)
             cx = lam / sres
             cy = sy / sres
             dfx = fzi * (dmu * cx * cx + mu / sres * cy * cy)
         else:
-            dfx = fzi * (sf.c1 * sf.c2 - sf.c3)
-        dmp[i] = dfx * ai * r * r / den
-        kvx[i] = dfx * ai * dlv[i]
+            fxb.append(0.0)
+            fyw.append(0.0)
+            dfx = fzi * (sc1 * sc2 - sc3)
+        dmp.append(dfx * ai * r * r / den)
+        kvx.append(dfx * ai * dlv)
 
-    # --- wheel spin: fronts independent, rears coupled through the differential
+    # --- wheel spin: fronts independent (implicit Coulomb brake), rears coupled through the
+    # differential and the motor inertia
     inertia = c.inertia
-    om_new = [0.0] * 4
-    tb_app = [0.0] * 4
-    for i in (0, 1):
-        jeff = inertia[i] + dt * dmp[i]
-        tau = r * fxb[i]
-        wf = om[i] + dt * tau / jeff
-        db = dt * tcap[i] / jeff
-        if wf > db:
-            w1 = wf - db
-        elif wf < -db:
-            w1 = wf + db
-        else:
-            w1 = 0.0
-        om_new[i] = w1
-        tb_app[i] = jeff * (wf - w1) / dt
+    jeff = inertia[0] + dt * dmp[0]
+    tau = r * fxb[0]
+    wf = om0 + dt * tau / jeff
+    db = dt * tcap[0] / jeff
+    n0 = wf - db if wf > db else (wf + db if wf < -db else 0.0)
+    tb0 = jeff * (wf - n0) / dt
+    jeff = inertia[1] + dt * dmp[1]
+    tau = r * fxb[1]
+    wf = om1 + dt * tau / jeff
+    db = dt * tcap[1] / jeff
+    n1 = wf - db if wf > db else (wf + db if wf < -db else 0.0)
+    tb1 = jeff * (wf - n1) / dt
     cc = c.pt_coupling
     m11 = inertia[2] + cc + dt * dmp[2]
     m22 = inertia[3] + cc + dt * dmp[3]
@@ -560,122 +718,118 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     tau_l = td + r * fxb[2]
     tau_r = td + r * fxb[3]
     det = m11 * m22 - cc * cc
-    # free motion
     fl_ = dt * tau_l
     fr_ = dt * tau_r
-    dwl = (m22 * fl_ - cc * fr_) / det
-    dwr = (m11 * fr_ - cc * fl_) / det
-    sl = 1.0 if om[2] + dwl > 0.0 else (-1.0 if om[2] + dwl < 0.0 else 0.0)
-    sr = 1.0 if om[3] + dwr > 0.0 else (-1.0 if om[3] + dwr < 0.0 else 0.0)
+    wl_f = om2 + (m22 * fl_ - cc * fr_) / det
+    wr_f = om3 + (m11 * fr_ - cc * fl_) / det
+    sl = 1.0 if wl_f > 0.0 else (-1.0 if wl_f < 0.0 else 0.0)
+    sr = 1.0 if wr_f > 0.0 else (-1.0 if wr_f < 0.0 else 0.0)
     bl = dt * (tau_l - sl * tcap[2])
     br_ = dt * (tau_r - sr * tcap[3])
     dwl = (m22 * bl - cc * br_) / det
     dwr = (m11 * br_ - cc * bl) / det
-    wl1 = om[2] + dwl
-    wr1 = om[3] + dwr
-    stuck_l = sl == 0.0 or wl1 * sl < 0.0
-    stuck_r = sr == 0.0 or wr1 * sr < 0.0
+    stuck_l = sl == 0.0 or (om2 + dwl) * sl < 0.0
+    stuck_r = sr == 0.0 or (om3 + dwr) * sr < 0.0
     if stuck_l and stuck_r:
-        dwl = -om[2]
-        dwr = -om[3]
+        dwl = -om2
+        dwr = -om3
     elif stuck_l:
-        dwl = -om[2]
+        dwl = -om2
         dwr = (br_ - cc * dwl) / m22
-        if (om[3] + dwr) * sr < 0.0:
-            dwr = -om[3]
+        if (om3 + dwr) * sr < 0.0:
+            dwr = -om3
     elif stuck_r:
-        dwr = -om[3]
+        dwr = -om3
         dwl = (bl - cc * dwr) / m11
-        if (om[2] + dwl) * sl < 0.0:
-            dwl = -om[2]
-    om_new[2] = om[2] + dwl
-    om_new[3] = om[3] + dwr
-    # brake torque actually applied (opposing forward rotation positive), from each row
-    tb_app[2] = tau_l - (m11 * dwl + cc * dwr) / dt
-    tb_app[3] = tau_r - (cc * dwl + m22 * dwr) / dt
+        if (om2 + dwl) * sl < 0.0:
+            dwl = -om2
+    n2 = om2 + dwl
+    n3 = om3 + dwr
+    # brake torque actually applied (braking positive), from each wheel's equation
+    tb2 = tau_l - (m11 * dwl + cc * dwr) / dt
+    tb3 = tau_r - (cc * dwl + m22 * dwr) / dt
+    om_new = (n0, n1, n2, n3)
 
-    # applied tyre forces (linearised in omega), slip and relaxation states
-    fxa = [0.0] * 4
-    lam_new = [0.0] * 4
-    slip_kin = [0.0] * 4
-    for i in range(4):
-        dw = om_new[i] - om[i]
-        fxa[i] = fxb[i] - dmp[i] * dw / r
-        lr = lam_pred[i] - relax_a[i] * r * dw / dens[i]
-        lam_new[i] = 1.0 if lr > 1.0 else (-1.0 if lr < -1.0 else lr)
-        vl = vlong[i]
-        wr = om_new[i] * r
-        slip_kin[i] = (vl - wr) / max(abs(vl), abs(wr), veps)
-
-    # --- body: tyre forces linearised in v_x (implicit: a braked bus comes to rest without
-    # oscillating), resistances as Coulomb friction that cannot reverse the motion
+    # --- applied wheel-side tyre forces (linearised in omega), relaxation states
+    fxw = []
+    lam_new = []
     kc = 0.0
     sfx0 = 0.0
     for i in range(4):
-        ci = cd_ if i < 2 else 1.0
-        kc += kvx[i] * ci
-        ft_w = -fyw[i]
-        sfx0 += (-fxa[i] * cd_ - ft_w * sd_) if i < 2 else -fxa[i]
-    drag = (
-        0.5
-        * p.vehicle_air_density_kg_m3
-        * p.vehicle_drag_coefficient
-        * p.vehicle_frontal_area_m2
-        * vx
-        * vx
-    )
-    roll = p.vehicle_rolling_resistance_coefficient * (fz[0] + fz[1] + fz[2] + fz[3])
+        dw = om_new[i] - om[i]
+        f = fxb[i] - dmp[i] * dw / r
+        fxw.append(f)
+        lr = lam_pred[i] - relax_a[i] * r * dw / dens[i]
+        lam_new.append(1.0 if lr > 1.0 else (-1.0 if lr < -1.0 else lr))
+        if i < 2:
+            kc += kvx[i] * cd_
+            sfx0 += fyw[i] * sd_ - f * cd_
+        else:
+            kc += kvx[i]
+            sfx0 -= f
+
+    # --- body: tyre forces linearised in v_x (implicit: a braked bus comes to rest without
+    # oscillating), resistances as Coulomb friction that cannot reverse the motion
+    m = c.m
+    drag = c.k_drag * vx * vx
+    roll = c.f_r * (fz[0] + fz[1] + fz[2] + fz[3])
     res = drag + roll
     m_eff = m + dt * kc
     vx_t = vx + dt * (sfx0 + m * vy * yr) / m_eff
     dres = dt * res / m_eff
-    if vx_t > dres:
-        vx1 = vx_t - dres
-    elif vx_t < -dres:
-        vx1 = vx_t + dres
-    else:
-        vx1 = 0.0
+    vx1 = vx_t - dres if vx_t > dres else (vx_t + dres if vx_t < -dres else 0.0)
     dvx = vx1 - vx
-    fxw = fxa  # what the wheels felt
-    fxa = [fxa[i] + kvx[i] * dvx for i in range(4)]
-    fbx = [0.0] * 4
-    fby = [0.0] * 4
-    for i in range(4):
-        fl_w = -fxa[i]
-        ft_w = -fyw[i]
-        if i < 2:
-            fbx[i] = fl_w * cd_ - ft_w * sd_
-            fby[i] = fl_w * sd_ + ft_w * cd_
-        else:
-            fbx[i] = fl_w
-            fby[i] = ft_w
-    sfx = fbx[0] + fbx[1] + fbx[2] + fbx[3]
-    sfy = fby[0] + fby[1] + fby[2] + fby[3]
+    fxa = []
+    fbx = []
+    fby = []
+    slip_kin = []
+    sfx = 0.0
+    sfy = 0.0
     mz = 0.0
     for i in range(4):
-        mz += wx[i] * fby[i] - wy[i] * fbx[i]
+        f = fxw[i] + kvx[i] * dvx
+        fxa.append(f)
+        ft = fyw[i]
+        if i < 2:
+            bx = ft * sd_ - f * cd_
+            by = -f * sd_ - ft * cd_
+        else:
+            bx = -f
+            by = -ft
+        fbx.append(bx)
+        fby.append(by)
+        sfx += bx
+        sfy += by
+        mz += wx[i] * by - wy[i] * bx
+        vl = vlong[i]
+        wr = om_new[i] * r
+        avl = vl if vl >= 0.0 else -vl
+        awr = wr if wr >= 0.0 else -wr
+        den = avl if avl > awr else awr
+        slip_kin.append((vl - wr) / (den if den > veps else veps))
     res_app = sfx + m * vy * yr - m * dvx / dt  # resistance force actually applied (against +x)
     vy1 = vy + dt * (sfy / m - vx * yr)
-    yr1 = yr + dt * mz / p.vehicle_yaw_inertia_kg_m2
+    yr1 = yr + dt * mz / c.iz
     vxm = 0.5 * (vx + vx1)
     vym = 0.5 * (vy + vy1)
     yrm = 0.5 * (yr + yr1)
     yaw1 = psi_yaw + dt * yrm
-    ym = 0.5 * (psi_yaw + yaw1)
-    cm = cos(ym)
-    sm = sin(ym)
-    x1 = x0 + dt * (vxm * cm - vym * sm)
-    y1 = y0 + dt * (vxm * sm + vym * cm)
+    ym = psi_yaw + 0.5 * dt * yrm
+    cm = math.cos(ym)
+    sm = math.sin(ym)
+    x1 = s.x_m + dt * (vxm * cm - vym * sm)
+    y1 = s.y_m + dt * (vxm * sm + vym * cm)
 
     # --- energy accounting (mid-step velocities close the discrete balance)
-    w_brake = 0.0
-    w_slip = 0.0
+    m0 = 0.5 * (om0 + n0)
+    m1 = 0.5 * (om1 + n1)
+    m2 = 0.5 * (om2 + n2)
+    m3 = 0.5 * (om3 + n3)
+    w_brake = tb0 * m0 + tb1 * m1 + tb2 * m2 + tb3 * m3
+    w_slip = -r * (fxw[0] * m0 + fxw[1] * m1 + fxw[2] * m2 + fxw[3] * m3)
     for i in range(4):
-        wmid = 0.5 * (om[i] + om_new[i])
-        w_brake += tb_app[i] * wmid
-        pv = fbx[i] * (vxm - yrm * wy[i]) + fby[i] * (vym + yrm * wx[i])
-        w_slip -= pv + r * fxw[i] * wmid
-    w_m_mid = ratio * 0.25 * (om[2] + om_new[2] + om[3] + om_new[3])
+        w_slip -= fbx[i] * (vxm - yrm * wy[i]) + fby[i] * (vym + yrm * wx[i])
+    w_m_mid = ratio * 0.5 * (m2 + m3)
     p_shaft = tm * w_m_mid
     if res > 0.0:
         drag_app = res_app * drag / res
@@ -683,53 +837,53 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     else:
         drag_app = roll_app = 0.0
 
-    # --- battery
-    eta = p.motor_efficiency
+    # --- battery (terminal power within the limits computed above)
     p_el = p_shaft / eta if p_shaft > 0.0 else p_shaft * eta
-    p_chg, p_dis = battery_power_limits_w(p, soc)
-    p_el = min(max(p_el, -p_chg), p_dis)
-    ocv = ocv_v(p, soc)
-    rin = p.battery_internal_resistance_ohm
-    cur = 2.0 * p_el / (ocv + sqrt(max(ocv * ocv - 4.0 * rin * p_el, 0.0)))
+    p_el = p_dis if p_el > p_dis else (-p_chg if p_el < -p_chg else p_el)
+    disc = ocv * ocv - 4.0 * rin * p_el
+    cur = 2.0 * p_el / (ocv + (sqrt(disc) if disc > 0.0 else 0.0))
     volt = ocv - rin * cur
-    soc1 = soc - cur * dt / (3600.0 * p.battery_capacity_ah)
-    soc1 = min(max(soc1, 0.0), 1.0)
+    soc1 = soc - cur * dt * c.inv_charge
+    soc1 = 1.0 if soc1 > 1.0 else (0.0 if soc1 < 0.0 else soc1)
     p_term = volt * cur
 
-    return PlantState(
-        t_s=s.t_s + dt,
-        x_m=x1,
-        y_m=y1,
-        yaw_rad=yaw1,
-        vx_mps=vx1,
-        vy_mps=vy1,
-        yaw_rate_rps=yr1,
-        accel_x_mps2=(sfx - res_app) / m,
-        accel_y_mps2=sfy / m,
-        wheel_speed_rad_s=(om_new[0], om_new[1], om_new[2], om_new[3]),
-        relaxed_slip=(lam_new[0], lam_new[1], lam_new[2], lam_new[3]),
-        chamber_pressure_pa=(pres[0], pres[1], pres[2], pres[3]),
-        line_pressure_pa=new_line,
-        foot_valve_pressure_pa=p_fv,
-        motor_torque_nm=tm,
-        motor_angle_rad=s.motor_angle_rad + dt * w_m_mid,
-        battery_soc=soc1,
-        battery_voltage_v=volt,
-        battery_current_a=cur,
-        pedal=pedal,
-        steer_rad=steer,
-        slip=(slip_kin[0], slip_kin[1], slip_kin[2], slip_kin[3]),
-        tyre_force_x_n=(fxa[0], fxa[1], fxa[2], fxa[3]),
-        tyre_force_y_n=(fyw[0], fyw[1], fyw[2], fyw[3]),
-        normal_load_n=fz,
-        pneumatic_torque_nm=(tb_app[0], tb_app[1], tb_app[2], tb_app[3]),
-        brake_work_j=s.brake_work_j + dt * w_brake,
-        tyre_slip_work_j=s.tyre_slip_work_j + dt * w_slip,
-        motor_shaft_work_j=s.motor_shaft_work_j + dt * p_shaft,
-        drag_work_j=s.drag_work_j + dt * drag_app * vxm,
-        rolling_work_j=s.rolling_work_j + dt * roll_app * vxm,
-        battery_terminal_energy_j=s.battery_terminal_energy_j + dt * p_term,
-        regen_energy_j=s.regen_energy_j + (dt * -p_term if p_term < 0.0 else 0.0),
+    return _new_state(
+        PlantState,
+        (
+            s.t_s + dt,
+            x1,
+            y1,
+            yaw1,
+            vx1,
+            vy1,
+            yr1,
+            (sfx - res_app) / m,
+            sfy / m,
+            om_new,
+            tuple(lam_new),
+            tuple(pres),
+            new_line,
+            p_fv,
+            tm,
+            s.motor_angle_rad + dt * w_m_mid,
+            soc1,
+            volt,
+            cur,
+            pedal,
+            steer,
+            tuple(slip_kin),
+            tuple(fxa),
+            tuple(fyw),
+            fz,
+            (tb0, tb1, tb2, tb3),
+            s.brake_work_j + dt * w_brake,
+            s.tyre_slip_work_j + dt * w_slip,
+            s.motor_shaft_work_j + dt * p_shaft,
+            s.drag_work_j + dt * drag_app * vxm,
+            s.rolling_work_j + dt * roll_app * vxm,
+            s.battery_terminal_energy_j + dt * p_term,
+            s.regen_energy_j + (-dt * p_term if p_term < 0.0 else 0.0),
+        ),
     )
 
 

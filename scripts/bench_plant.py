@@ -1,0 +1,58 @@
+"""Benchmark one plant step (all models, 1 kHz): microseconds per step, median of repeats.
+
+Usage: .venv/bin/python scripts/bench_plant.py [--steps N] [--repeats R] [--load laden|unladen]
+
+The bus brakes from 50 km/h on split mu with the valves cycling and the motor commanded, so
+every branch of the step (tyres on two surfaces, all three valve states, motor envelope,
+battery) is exercised. A measurement, not a test: it prints, it does not assert.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from ebus_plant.params import default_params_path, load_plant_params
+from ebus_plant.plant import PlantInputs, initial_state, step
+from ebus_plant.road import road_from_spec
+
+DT_S = 0.001
+
+
+def bench(steps: int, repeats: int, load: str) -> list[float]:
+    params = load_plant_params(default_params_path(load))
+    road = road_from_spec({"split": {"left": "dry_asphalt", "right": "wet_asphalt"}})
+    # a fixed cycle of inputs: inflate, hold, exhaust per wheel, regen then drive torque
+    cycle = [
+        PlantInputs((1, 1, 1, 1), -800.0, 1.0, 0.0),
+        PlantInputs((0, 1, -1, 0), -400.0, 1.0, 0.01),
+        PlantInputs((-1, 0, 1, -1), 300.0, 1.0, 0.02),
+    ]
+    per_step_us = []
+    for _ in range(repeats):
+        s = initial_state(params, 50.0 / 3.6, 0.7)
+        t0 = time.perf_counter()
+        for k in range(steps):
+            s = step(s, cycle[(k // 20) % 3], params, road, DT_S)
+        per_step_us.append((time.perf_counter() - t0) / steps * 1e6)
+    return per_step_us
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--load", default="laden", choices=("laden", "unladen"))
+    args = ap.parse_args()
+    times = bench(args.steps, args.repeats, args.load)
+    med = statistics.median(times)
+    print(
+        f"plant step: {med:.1f} us/step (median of {args.repeats} x {args.steps} steps; "
+        f"min {min(times):.1f}, max {max(times):.1f}); real-time factor at 1 kHz: "
+        f"{1000.0 / med:.1f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
