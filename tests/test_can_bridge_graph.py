@@ -1,0 +1,117 @@
+"""HIL step: the MCU run outside ROS on a python-can bus, bridged into the realtime graph, stops the
+bus like the all-ROS graph (figures within 5 %).
+
+Both runs: realtime mode, one process, plant + BCU + VCU nodes, the MCAP recorder, metrics from
+the recording (what `ebus run` reports). In the bench run the ROS MCU node is replaced by
+`BenchMcu` (its own thread and wall clock, CAN on a python-can virtual bus), `ebus can-bridge`'s
+node with ``--bus-nodes MCU`` between that bus and the CAN topics, and the simulator's I/O card
+(`McuIoBoard`) for /io/motor and the torque command line.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import can
+import pytest
+
+pytest.importorskip("ebus_bcu.bcu_node", reason="the BCU node is not built yet")
+
+from ebus_mcu.bench import BenchMcu
+from ebus_mcu.io_board import McuIoBoard
+from ebus_mcu.mcu import McuParams, load_mcu_params
+from ebus_sim.can_bridge import BridgeCore, make_bridge_node
+from ebus_sim.graph import node_parameters, to_overrides
+from ebus_sim.metrics import compute_metrics, series_from_mcap
+from ebus_sim.recorder import Recorder, drain
+from ebus_sim.scenario import load
+
+SCENARIO = "wet_asphalt_50_laden"
+STRATEGY = "proposed"
+FIGURES = ("stopping_distance_m", "stopping_time_s", "mfdd_mps2")
+
+
+def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
+    """One realtime run; returns (metrics, counters of the bridge and bench MCU)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ebus_bcu.bcu_node import BcuNode
+    from ebus_mcu.mcu_node import McuNode
+    from ebus_plant.plant_node import PlantNode
+    from ebus_vcu.vcu_node import VcuNode
+
+    scenario, text = load(SCENARIO)
+    params = node_parameters(scenario, STRATEGY, "realtime")
+    out = tmp_path / f"{'bench' if bench else 'ros'}.mcap"
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))  # conftest's
+    executor = SingleThreadedExecutor(context=ctx)
+    nodes, stop, thread, buses, info = [], threading.Event(), None, [], {}
+    try:
+        recorder = Recorder(out, metadata={"scenario": text, "strategy": STRATEGY}, context=ctx)
+        nodes.append(recorder)
+        for cls, name in ((BcuNode, "bcu"), (VcuNode, "vcu")):
+            nodes.append(cls(context=ctx, parameter_overrides=to_overrides(params[name])))
+        if bench:
+            channel = f"hil_{os.getpid()}"
+            buses = [can.Bus(interface="virtual", channel=channel, receive_own_messages=False)]
+            buses.append(can.Bus(interface="virtual", channel=channel, receive_own_messages=False))
+            core = BridgeCore(["MCU"])
+            nodes.append(make_bridge_node(buses[0], core, context=ctx))
+            board = McuIoBoard(context=ctx)
+            nodes.append(board)
+            names = McuParams.__dataclass_fields__
+            mcu = BenchMcu(
+                load_mcu_params({k: v for k, v in params["mcu"].items() if k in names}),
+                buses[1],
+                board.io_in,
+                board.io_out,
+            )
+            thread = threading.Thread(target=mcu.run, args=(stop,), daemon=True)
+            thread.start()
+        else:
+            nodes.append(McuNode(context=ctx, parameter_overrides=to_overrides(params["mcu"])))
+        for n in nodes:
+            executor.add_node(n)
+        plant = PlantNode(context=ctx, parameter_overrides=to_overrides(params["plant"]))
+        executor.add_node(plant)
+        nodes.append(plant)
+        deadline = time.monotonic() + 4 * scenario.duration_s + 30.0
+        while not plant.done:
+            executor.spin_once(timeout_sec=0.01)
+            assert time.monotonic() < deadline, "realtime run did not end"
+        drain(executor, recorder)
+        recorder.close()
+        if bench:
+            info = dict(core.counters) | {"mcu_cycles": mcu.n, "mcu_misses": mcu.deadline_misses}
+    finally:
+        stop.set()
+        if thread is not None:
+            thread.join(timeout=5.0)
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=ctx)
+        for b in buses:
+            b.shutdown()
+    return compute_metrics(series_from_mcap(out)), info
+
+
+@pytest.mark.slow
+def test_bench_mcu_through_the_bridge_matches_the_ros_graph(tmp_path):
+    ros, _ = realtime_run(tmp_path, bench=False)
+    hil, info = realtime_run(tmp_path, bench=True)
+    assert ros["stopped"] and hil["stopped"]
+    assert info["to_ros"] > 100  # the bench MCU's status really came through the bridge
+    assert info["to_bus"] > 100
+    assert info["conflicts"] == 0
+    for key in FIGURES:
+        assert hil[key] == pytest.approx(ros[key], rel=0.05), (key, hil[key], ros[key])
+    # regen happened in both (the motor was really used), sign kept
+    assert ros["regen_energy_j"] > 0
+    assert hil["regen_energy_j"] > 0
