@@ -8,7 +8,7 @@ import threading
 from rclpy.node import Node
 
 from ebus_mcu.app import McuIoInputs, McuIoOutputs
-from ebus_msgs_py.io import InputError, joint_state, read_joint
+from ebus_msgs_py.io import InputError, joint_state, read_joint, stamp_to_ns
 from ebus_msgs_py.topics import IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
 
 
@@ -16,13 +16,14 @@ class McuIoBoard(Node):
     """Latest /io/motor for the bench MCU; publishes its torque command when it is written.
 
     ``io_in``/``io_out`` are thread-safe: the bench MCU calls them from its own task thread.
-    Output stamps are this node's ROS clock (sim time when the plant publishes /clock).
+    A command is stamped with the /io/motor stamp it was computed from (the plant's time base).
     """
 
     def __init__(self, **kwargs) -> None:
         super().__init__("mcu_io_board", **kwargs)
         self._lock = threading.Lock()
         self._latest: McuIoInputs | None = None
+        self._stamp_ns = 0
         self.rejected_inputs = 0
         self.pub = self.create_publisher(
             IO_MOTOR_TORQUE_CMD.msg_class,
@@ -42,11 +43,13 @@ class McuIoBoard(Node):
             return
         with self._lock:
             self._latest = McuIoInputs(speed, torque)
+            self._stamp_ns = stamp_to_ns(msg.header.stamp)
 
     def io_in(self) -> McuIoInputs | None:
         with self._lock:
             return self._latest
 
     def io_out(self, out: McuIoOutputs) -> None:
-        t_ns = self.get_clock().now().nanoseconds
+        with self._lock:
+            t_ns = self._stamp_ns
         self.pub.publish(joint_state(t_ns, MOTOR_CHANNEL, effort=[out.torque_cmd_nm]))
