@@ -231,6 +231,22 @@ def run_in_process(
         rclpy.try_shutdown(context=ctx)
 
 
+def record_command(out: Path, metadata: Mapping[str, str]) -> list[str]:
+    """The recorder process of a multi-process run (`ebus record`), with the run's metadata."""
+    meta = Path(tempfile.mkstemp(prefix="ebus_meta_", suffix=".json")[1])
+    meta.write_text(json.dumps(dict(metadata)))
+    return [
+        sys.executable,
+        "-m",
+        "ebus_sim.recorder",
+        "--out",
+        str(out),
+        "--force",
+        "--metadata",
+        str(meta),
+    ]
+
+
 def write_params_file(path: Path, node: str, values: Mapping[str, Any]) -> None:
     path.write_text(yaml.safe_dump({node: {"ros__parameters": dict(values)}}, sort_keys=True))
 

@@ -75,9 +75,9 @@ def run_scenario(
             False,
             res.series,
         )
-    from ebus_sim.graph import run_in_process, run_processes
+    from ebus_sim.graph import record_command, run_in_process, run_processes
     from ebus_sim.metrics import compute_metrics, series_from_mcap
-    from ebus_sim.recorder import Recorder, record_command
+    from ebus_sim.recorder import Recorder
 
     tmpdir = None
     if out is None:
@@ -207,6 +207,22 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_launch(args: argparse.Namespace) -> int:
+    from ebus_sim.graph import run_processes
+
+    scenario, _ = load(args.scenario)
+    strategy = args.strategy or scenario.strategy
+    print(
+        f"ebus launch: plant, bcu, mcu, vcu as separate processes ({args.mode}); the graph "
+        f"ends with the run or on Ctrl-C. Record it with `ebus record --out F.mcap` started "
+        f"first in another terminal.",
+        file=sys.stderr,
+    )
+    res = run_processes(scenario, strategy, args.mode)
+    print(f"ebus launch: run ended after {res.wall_s:.2f} s wall", file=sys.stderr)
+    return 0
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="run one scenario through the node graph (or batch engine)")
     p.add_argument("scenario", help="scenario file or shipped name (`ebus scenarios`)")
@@ -223,6 +239,15 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--progress", action="store_true", help="show progress even when piped")
     p.set_defaults(func=_cmd_run)
+    p = sub.add_parser(
+        "launch",
+        help="start the graph as one process per node (like ECUs on "
+        "a bench) and leave recording to `ebus record`",
+    )
+    p.add_argument("scenario")
+    p.add_argument("--strategy", choices=STRATEGIES)
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="realtime")
+    p.set_defaults(func=_cmd_launch)
     p = sub.add_parser("demo", help="the default demo: one stop with every strategy + report")
     p.add_argument("--scenario", default=DEMO_SCENARIO)
     p.add_argument("--out", help="output folder (default: a fresh runs/demo-<time>/)")
