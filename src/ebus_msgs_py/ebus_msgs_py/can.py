@@ -161,7 +161,9 @@ class CanMatrix:
         if extra:
             raise CanEncodeError(f"{name}: unknown signal(s) {sorted(extra)}")
         try:
-            data = bytearray(self._messages[name].encode(full, scaling=True, strict=True))
+            # The range and finiteness checks above are cantools' strict checks (and name the
+            # bound); repeating them inside cantools would triple the cost of a frame.
+            data = bytearray(self._messages[name].encode(full, scaling=True, strict=False))
         except (cantools.database.EncodeError, OverflowError, ValueError) as exc:
             raise CanEncodeError(f"{name}: {exc}") from exc
         protect(spec.data_id, data, counter)
