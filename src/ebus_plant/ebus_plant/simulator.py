@@ -110,7 +110,7 @@ class PlantSimulator:
             "BmsFault": 0,
             "SOC": min(max(sensors.soc_pct, 0.0), 100.0),
             "PackVoltage": min(max(sensors.pack_voltage_v, 0.0), 1000.0),
-            "PackCurrent": min(max(sensors.pack_current_a, -400.0), 400.0),
+            "PackCurrent": min(max(sensors.pack_current_a, -800.0), 800.0),
             "MaxChargePower": min(max(sensors.max_charge_power_w / 1000.0, 0.0), 500.0),
             "MaxDischargePower": min(max(sensors.max_discharge_power_w / 1000.0, 0.0), 500.0),
         }
