@@ -28,10 +28,12 @@ bcu:
     gravity_mps2: 9.80665                   # standard gravity
     # --- estimation
     slip_speed_eps_mps: 1.0                 # assumed: slip denominator floor near standstill
-    vref_up_gain_1_s: 20.0                  # assumed: a spinning-up wheel corrects v_ref within ~50 ms
+    vref_up_gain_1_s: 20.0                  # assumed: a faster braked wheel corrects v_ref within ~50 ms
     vref_down_gain_1_s: 0.1                 # assumed: only slow drift correction while braking
     vref_up_accel_limit_mps2: 3.0           # assumed: a faster wheel may lift v_ref by at most 0.3 g beyond the accelerometer
-    vref_free_gain_1_s: 20.0                # assumed: unbraked wheels roll freely: follow them closely
+    vref_free_wheel_torque_nm: 300.0        # assumed: ~1 % of a full brake; such a wheel rolls with < 0.5 % slip
+    vref_free_accel_margin_mps2: 1.5        # assumed: a spinning-up wheel accelerates far faster than the body
+    vref_free_gain_1_s: 20.0                # assumed: free-rolling wheels are the truth: follow them within ~50 ms
     wheel_accel_tau_s: 0.01                 # assumed: one cycle of smoothing of the differentiated wheel speed
     braking_pressure_pa: 20000.0            # assumed: foot-valve pressure that marks a brake application
     # --- wheel-speed sensor plausibility
@@ -47,7 +49,8 @@ bcu:
     slip_target: 0.12                       # assumed: >= 97 % of peak mu on dry/wet asphalt and snow (Burckhardt)
     phase_plane_rate_1_s: 20.0              # assumed: k; 50 ms time constant, 5 cycles
     phase_plane_discrete: true              # ours: exact discrete-time rate at the 10 ms cycle
-    steady_torque_tau_s: 0.05               # assumed: the pneumatic brake follows T_steady, not its noise
+    fx_estimator: torque_balance            # ours: each wheel's own F_x = (T_b + J domega) / r (see docs/BCU.md); "load": m a x load share
+    steady_torque_tau_s: 0.0                # assumed: no extra lag in the steady path (lag slows the approach to lambda*)
     # --- ABS entry / exit (phase-plane strategies)
     abs_entry_slip: 0.1                     # assumed: just below lambda*
     abs_entry_decel_margin_mps2: 4.0        # assumed: wheel decelerates 0.4 g faster than the bus
@@ -65,8 +68,9 @@ bcu:
     # --- pressure control (valve)
     valve_switch_s: 0.003                   # assumed: ABS modulator solenoid switching time (3 ms)
     valve_min_pulse_s: 0.01                 # assumed: one cycle; shorter pulses are not reproducible
-    valve_inflate_tau_s: 0.08               # assumed: chamber filling time constant through the modulator
-    valve_exhaust_tau_s: 0.05               # assumed: chamber exhaust time constant (large exhaust port)
+    valve_inflate_rate_1_s: 2.8             # bench calibration on the plant chamber: choked fill ~25 kPa per 10 ms at 8 bar supply
+    valve_exhaust_tau_s: 0.26               # bench calibration on the plant chamber: absolute pressure -3.8 % per 10 ms
+    atmospheric_pressure_pa: 101325.0       # standard atmosphere
     pressure_deadband_pa: 5000.0            # assumed: 0.05 bar, above the pressure sensor noise
     # --- regenerative braking
     regen_ramp_nm_per_s: 20000.0            # assumed: full regen in ~0.15 s, smooth for passengers

@@ -278,7 +278,19 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
         for i in range(N_WHEELS)
     )
     usable = [not h.excluded for h in state.sensors]
-    v_ref = est.reference_speed(state.v_ref_mps, ground, usable, inp.accel_x_mps2, braking, p)
+    # brake torque now: pneumatic from the pressure sensors + the motor's share on the rear
+    gains = p.brake_gain_nm_per_pa
+    pneu_now = [
+        est.pneumatic_torque_nm(inp.chamber_pressure_pa[i], gains[i], p) for i in range(N_WHEELS)
+    ]
+    motor_wheel_now = -inp.mcu_actual_torque_nm * p.driveline_ratio / 2.0 if inp.mcu_valid else 0.0
+    tb_now = [pneu_now[i] + (motor_wheel_now if i in REAR else 0.0) for i in range(N_WHEELS)]
+    free = [
+        abs(tb_now[i]) < p.vref_free_wheel_torque_nm
+        and abs(accel[i] - inp.accel_x_mps2) < p.vref_free_accel_margin_mps2
+        for i in range(N_WHEELS)
+    ]  # no brake torque and no spin-up under way: the wheel rolls at the vehicle's speed
+    v_ref = est.reference_speed(state.v_ref_mps, ground, usable, free, inp.accel_x_mps2, braking, p)
     sensors = tuple(
         est.check_sensor(
             state.sensors[i],
@@ -322,13 +334,6 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     if fallback:
         shaft_lo, shaft_hi = 0.0, 0.0
 
-    # brake torque now (for the mass estimate): pneumatic from the pressure sensors + motor share
-    gains = p.brake_gain_nm_per_pa
-    pneu_now = [
-        est.pneumatic_torque_nm(inp.chamber_pressure_pa[i], gains[i], p) for i in range(N_WHEELS)
-    ]
-    motor_wheel_now = -inp.mcu_actual_torque_nm * p.driveline_ratio / 2.0 if inp.mcu_valid else 0.0
-    tb_now = [pneu_now[i] + (motor_wheel_now if i in REAR else 0.0) for i in range(N_WHEELS)]
     mass = state.mass_kg
     if inp.mcu_valid and not any(excluded):
         mass = est.mass_update(mass, tb_now, accel, inp.accel_x_mps2, p)
@@ -339,7 +344,11 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     k_eff = effective_rate_1_s(p.phase_plane_rate_1_s, dt, p.phase_plane_discrete)
     t_st, t_dy = [0.0] * N_WHEELS, [0.0] * N_WHEELS
     for i in range(N_WHEELS):
-        fx = shares[i] * mass * decel
+        if p.fx_estimator == "torque_balance" and not excluded[i]:
+            # the wheel's own force: J domega = F_x r - T_b  =>  F_x = (T_b + J domega) / r
+            fx = max(0.0, (tb_now[i] + inertia[i] * accel[i] / r) / r)
+        else:
+            fx = shares[i] * mass * decel  # measured deceleration x estimated load share
         tp = phase_plane_torque(fx, decel, slip[i], v_ref, p.slip_target, k_eff, r, inertia[i])
         t_st[i], t_dy[i] = tp.steady_nm, tp.dyna_nm
     demand = [est.pneumatic_torque_nm(supply, gains[i], p) for i in range(N_WHEELS)]

@@ -50,28 +50,36 @@ def reference_speed(
     v_prev_mps: float,
     wheel_speeds_mps: Sequence[float],
     usable: Sequence[bool],
+    free: Sequence[bool],
     accel_x_mps2: float,
     braking: bool,
     p: BcuParams,
 ) -> float:
     """Next vehicle reference speed estimate (m/s, >= 0).
 
-    Prediction by the accelerometer; correction by the fastest usable wheel. While braking the
-    wheels run slower than the vehicle (they slip), so the fastest wheel pulls the estimate up
-    firmly but down only weakly (accelerometer drift); a faster wheel may not pull it up faster
-    than ``vref_up_accel_limit_mps2`` beyond the accelerometer (a jumping sensor cannot drag it).
-    Without braking the free-rolling wheels are the truth and the estimate follows them.
+    Prediction by the accelerometer; correction by the wheels. A free-rolling wheel (no brake
+    torque on it, ``free``) runs at the vehicle's speed: the estimate follows the mean of the
+    free wheels both ways with ``vref_free_gain_1_s``. While every wheel is braked they run slower
+    than the vehicle (they slip), so the fastest one pulls the estimate up firmly but down only
+    weakly (accelerometer drift); it may not pull it up faster than ``vref_up_accel_limit_mps2``
+    beyond the accelerometer (a jumping sensor cannot drag it, a wheel overshooting after a
+    release barely does). Without braking every usable wheel counts as free.
     """
     dt = p.cycle_s
     v_pred = v_prev_mps + accel_x_mps2 * dt
     speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
     if not speeds:
         return max(v_pred, 0.0)
-    v_max = max(speeds)
-    err = v_max - v_pred
-    if not braking:
-        v = v_pred + min(1.0, p.vref_free_gain_1_s * dt) * err
-    elif err > 0:
+    free_speeds = [
+        v
+        for v, ok, f in zip(wheel_speeds_mps, usable, free, strict=True)
+        if ok and (f or not braking)
+    ]
+    if free_speeds:
+        err = sum(free_speeds) / len(free_speeds) - v_pred
+        return max(v_pred + min(1.0, p.vref_free_gain_1_s * dt) * err, 0.0)
+    err = max(speeds) - v_pred
+    if err > 0:
         v = v_pred + min(min(1.0, p.vref_up_gain_1_s * dt) * err, p.vref_up_accel_limit_mps2 * dt)
     else:
         v = v_pred + min(1.0, p.vref_down_gain_1_s * dt) * err

@@ -25,6 +25,7 @@ STRATEGIES = ("proposed", "friction_only", "regen_only", "no_abs", "proposed_plu
 #: DBC value of the ``Strategy`` signals (BCU_MotorTorqueRequest, BCU_Status).
 STRATEGY_CODE = {name: i for i, name in enumerate(STRATEGIES)}
 NODE_NAME = "bcu"
+FX_ESTIMATORS = ("torque_balance", "load")
 
 
 class ParameterError(ValueError):
@@ -85,6 +86,12 @@ class BcuParams:
     vref_up_accel_limit_mps2: float = _p(
         "max rate a faster wheel may pull the reference up, beyond the accelerometer", 0.0, 100.0
     )
+    vref_free_wheel_torque_nm: float = _p(
+        "a wheel with less brake torque than this rolls freely: a speed reference", 0.0, 1e4
+    )
+    vref_free_accel_margin_mps2: float = _p(
+        "a free wheel must also accelerate like the body within this (not spinning up)", 0.0, 100.0
+    )
     vref_free_gain_1_s: float = _p(
         "reference speed gain to the fastest wheel when not braking", 0.0, 1000.0
     )
@@ -113,6 +120,9 @@ class BcuParams:
         "k, first-order convergence rate of the slip error", 0.1, 500.0
     )
     phase_plane_discrete: bool = _p("use the exact discrete-time rate (1 - exp(-k dt)) / dt")
+    fx_estimator: str = _p(
+        "F_x per wheel: torque_balance (T_b + J domega, own wheel) or load (m a x load share)"
+    )
     steady_torque_tau_s: float = _p("low-pass of T_steady before the pneumatic target", 0.0, 1.0)
     # --- ABS entry / exit (phase-plane strategies)
     abs_entry_slip: float = _p("slip that starts ABS on a wheel", 0.01, 0.9)
@@ -147,12 +157,13 @@ class BcuParams:
         "solenoid switching time (lost flow time after a state change)", 0.0, 0.05
     )
     valve_min_pulse_s: float = _p("shortest time a valve state is kept", 0.0, 0.1)
-    valve_inflate_tau_s: float = _p(
-        "chamber filling time constant (towards supply pressure)", 0.001, 5.0
+    valve_inflate_rate_1_s: float = _p(
+        "choked filling rate per absolute supply pressure: dP/dt = rate * P_supply_abs", 0.01, 100.0
     )
     valve_exhaust_tau_s: float = _p(
-        "chamber exhaust time constant (towards atmosphere)", 0.001, 5.0
+        "choked exhaust time constant of the absolute chamber pressure", 0.001, 5.0
     )
+    atmospheric_pressure_pa: float = _p("ambient pressure (absolute)", 5e4, 1.2e5)
     pressure_deadband_pa: float = _p("pressure error below which the valve holds", 0.0, 2e5)
     # --- regenerative braking
     regen_ramp_nm_per_s: float = _p("max change of the regen request (shaft)", 1.0, 1e6)
@@ -187,6 +198,10 @@ class BcuParams:
                 raise ParameterError(f"{f.name}: {value!r} is not a finite number")
             if not lo <= value <= hi:
                 raise ParameterError(f"{f.name}: {value!r} outside [{lo:g}, {hi:g}]")
+        if self.fx_estimator not in FX_ESTIMATORS:
+            raise ParameterError(
+                f"fx_estimator: {self.fx_estimator!r} is not one of {FX_ESTIMATORS}"
+            )
         if not self.mass_min_kg <= self.mass_initial_kg <= self.mass_max_kg:
             raise ParameterError("mass_initial_kg: must lie within [mass_min_kg, mass_max_kg]")
 

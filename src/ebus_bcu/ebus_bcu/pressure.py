@@ -2,8 +2,9 @@
 
 The modulator valve only connects the chamber to the foot-valve line (inflate), shuts it (hold)
 or vents it (exhaust). Per cycle the controller predicts the pressure each state would give at
-the next sample with a first-order calibration of the chamber (towards the supply pressure with
-``valve_inflate_tau_s``, towards atmosphere with ``valve_exhaust_tau_s``), charging the
+the next sample with an orifice-shaped calibration of the chamber (choked filling at
+``valve_inflate_rate_1_s`` times the absolute supply pressure, choked exhaust with
+``valve_exhaust_tau_s`` on the absolute pressure), charging the
 solenoid's switching time as lost flow time when the state changes, and picks the state whose
 prediction is nearest the target; it holds unless that gains more than ``pressure_deadband_pa``.
 A state, once commanded, is kept at least ``valve_min_pulse_s``.
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 from ebus_bcu.params import BcuParams
 
 VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST = 1, 0, -1  # = ebus_msgs_py.topics (rclpy-free copy)
+CRITICAL_RATIO = 0.528  # critical pressure ratio of air (gamma = 1.4)
 
 
 @dataclass(frozen=True)
@@ -30,16 +32,34 @@ class ValveState:
 def predicted_pressure_pa(
     cmd: int, pressure_pa: float, supply_pa: float, prev_cmd: int, p: BcuParams
 ) -> float:
-    """Pressure one cycle ahead if ``cmd`` is applied (gauge Pa)."""
+    """Pressure one cycle ahead if ``cmd`` is applied (gauge Pa).
+
+    Orifice-flow shape: filling is choked (constant rate proportional to the absolute supply
+    pressure) below the critical pressure ratio and falls off as an ellipse above it; exhaust is
+    choked, so the absolute pressure decays exponentially (towards atmosphere).
+    """
     if cmd == VALVE_HOLD:
         return pressure_pa
     flow_s = p.cycle_s - (p.valve_switch_s if cmd != prev_cmd else 0.0)
     flow_s = max(flow_s, 0.0)
+    atm = p.atmospheric_pressure_pa
     if cmd == VALVE_INFLATE:
         if supply_pa <= pressure_pa:
-            return pressure_pa  # check valve behaviour: the line cannot fill above its supply
-        return supply_pa + (pressure_pa - supply_pa) * math.exp(-flow_s / p.valve_inflate_tau_s)
-    return pressure_pa * math.exp(-flow_s / p.valve_exhaust_tau_s)
+            return pressure_pa  # the line cannot fill the chamber above its own pressure
+        n = 4  # a few sub-steps of the fill law over one cycle
+        pr_sup = supply_pa + atm
+        x = pressure_pa
+        for _ in range(n):
+            ratio = (x + atm) / pr_sup
+            if ratio <= CRITICAL_RATIO:
+                flow = 1.0
+            else:
+                flow = math.sqrt(
+                    max(0.0, 1.0 - ((ratio - CRITICAL_RATIO) / (1 - CRITICAL_RATIO)) ** 2)
+                )
+            x = min(supply_pa, x + p.valve_inflate_rate_1_s * pr_sup * flow * flow_s / n)
+        return x
+    return max(0.0, (pressure_pa + atm) * math.exp(-flow_s / p.valve_exhaust_tau_s) - atm)
 
 
 def valve_for_target(
