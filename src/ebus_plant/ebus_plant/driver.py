@@ -23,6 +23,14 @@ from .params import PlantParams
 from .plant import PlantState
 
 STEERING_MODES = ("none", "lane_keep")
+#: Values of keys a spec leaves out: no pedal, no steering (the scenario schema decides which
+#: keys a scenario must give; the driver model itself only needs a consistent default).
+DEFAULTS: dict[str, Any] = {
+    "brake_at_s": 0.0,
+    "pedal": 0.0,
+    "pedal_rise_s": 0.0,
+    "steering": "none",
+}
 
 
 class DriverError(ValueError):
@@ -36,9 +44,7 @@ class DriverCommand:
 
 
 def _num(spec: Mapping[str, Any], key: str, lo: float, hi: float) -> float:
-    if key not in spec:
-        raise DriverError(f"driver.{key} is missing")
-    v = spec[key]
+    v = spec.get(key, DEFAULTS[key])
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise DriverError(f"driver.{key} must be a finite number, got {v!r}")
     if not lo <= v <= hi:
@@ -57,12 +63,14 @@ class Driver:
             raise DriverError(f"unknown driver key(s): {', '.join(unknown)}")
         self.brake_at_s = _num(spec, "brake_at_s", 0.0, 1.0e4)
         self.pedal = _num(spec, "pedal", 0.0, 1.0)
+        self.lane_keep = False
         self.pedal_rise_s = _num(spec, "pedal_rise_s", 0.0, 100.0)
-        self.steering = spec.get("steering", "none")
+        self.steering = spec.get("steering", DEFAULTS["steering"])
         if self.steering not in STEERING_MODES:
             raise DriverError(
                 f"driver.steering must be one of {list(STEERING_MODES)}, got {self.steering!r}"
             )
+        self.lane_keep = self.steering == "lane_keep"
 
     def pedal_at(self, t_s: float) -> float:
         if t_s < self.brake_at_s:
@@ -73,7 +81,7 @@ class Driver:
 
     def command(self, t_s: float, state: PlantState, params: PlantParams) -> DriverCommand:
         pedal = self.pedal_at(t_s)
-        if self.steering == "none":
+        if not self.lane_keep:
             return DriverCommand(pedal, 0.0)
         lp = max(abs(state.vx_mps) * params.driver_preview_time_s, params.driver_preview_min_m)
         e = state.y_m + lp * math.sin(state.yaw_rad)

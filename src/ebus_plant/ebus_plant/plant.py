@@ -13,7 +13,9 @@ Models (DESIGN section 4):
   friction brake is an implicit Coulomb friction (a stopped wheel with the brake on stays at 0);
 - tyre: slip lambda = (v_x - omega r) / max(|v_x|, |omega r|, v_eps) (positive in braking; equals
   DESIGN's definition in braking and stays bounded in drive and at standstill), lateral slip
-  s_y = k_y * v_y / max(|v_x|, v_eps); combined slip by the Burckhardt / Kiencke-Nielsen resultant
+  s_y = k * v_y / max(|v_x|, v_eps) with k = k_y + (1 - k_y) |lambda| (k_y sets the cornering
+  stiffness of the rolling tyre; k -> 1 at lock so a sliding tyre's force opposes its sliding
+  velocity, as in Kiencke-Nielsen's unscaled form); combined slip by the Burckhardt / Kiencke-Nielsen resultant
   slip s = hypot(lambda, s_y): |F| = mu(s) F_z shared in proportion lambda : s_y (a friction
   circle in slip space, which saturates the lateral force and makes a locked wheel's force oppose
   its sliding); optional longitudinal relaxation length sigma (d lambda_r/dt = v / sigma *
@@ -664,7 +666,10 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
             ai = 1.0
         relax_a.append(ai)
         lam_pred.append(lam)
-        sy = ky * vt / (avl if avl > veps else veps)
+        # lateral slip: scaled (cornering stiffness of a rolling truck tyre), the scale blending
+        # to 1 as the wheel locks so that a sliding tyre's force opposes its sliding velocity
+        alam = lam if lam >= 0.0 else -lam
+        sy = (ky + (1.0 - ky) * (alam if alam < 1.0 else 1.0)) * vt / (avl if avl > veps else veps)
         if not uniform:
             if split:
                 sf = sa if y0 + xi * spsi + yi * cpsi >= 0.0 else sb

@@ -37,7 +37,8 @@ class Surface:
 
     @property
     def mu_peak(self) -> float:
-        return self.mu(self.lambda_peak)
+        """k, the maximum of mu over slip (with c3 = 0 the supremum, mu(1))."""
+        return self.mu(1.0) if self.c3 <= 0.0 else self.mu(self.lambda_peak)
 
     @property
     def mu_locked(self) -> float:
