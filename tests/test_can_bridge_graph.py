@@ -37,7 +37,7 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
     """One realtime run; returns (metrics, counters of the bridge and bench MCU)."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
 
     from ebus_bcu.bcu_node import BcuNode
     from ebus_mcu.mcu_node import McuNode
@@ -49,7 +49,7 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
     out = tmp_path / f"{'bench' if bench else 'ros'}.mcap"
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))  # conftest's
-    executor = SingleThreadedExecutor(context=ctx)
+    executor = EventsExecutor(context=ctx)
     nodes, stop, thread, buses, info = [], threading.Event(), None, [], {}
     try:
         recorder = Recorder(out, metadata={"scenario": text, "strategy": STRATEGY}, context=ctx)
