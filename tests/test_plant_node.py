@@ -1,0 +1,120 @@
+"""The plant node in an in-process executor: commands in, sensors and ground truth out.
+
+A test node plays the three ECUs: it answers every cycle with valve and torque commands and an
+(empty) CAN cycle per ECU, as the lockstep protocol asks, and checks what the plant publishes.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ebus_msgs_py.io import joint_state, stamp_to_ns
+from ebus_msgs_py.topics import (
+    CAN_BCU,
+    CAN_MCU,
+    CAN_VCU,
+    CYCLE_NS,
+    IO_BRAKE_PRESSURE,
+    IO_MOTOR,
+    IO_MOTOR_TORQUE_CMD,
+    IO_VALVE_CMD,
+    IO_WHEEL_SPEED,
+    MOTOR_CHANNEL,
+    PLANT_ODOM,
+    PLANT_WHEELS,
+    TOPIC_TABLE,
+    WHEELS,
+    published_by,
+)
+from ebus_sim.graph import load_param_file, params_dir, to_overrides
+
+
+def plant_overrides(**scenario):
+    values = load_param_file(params_dir() / "plant_laden.yaml", "plant")
+    values |= {
+        "mode": "lockstep",
+        "initial_speed_kmh": 40.0,
+        "road": json.dumps({"surface": "dry_asphalt"}),
+        "driver": json.dumps({"brake_at_s": 0.0, "pedal": 1.0, "pedal_rise_s": 0.05}),
+        "duration_s": 0.5,
+    }
+    values |= scenario
+    return to_overrides(values)
+
+
+class FakeEcus:
+    """Plays BCU, MCU and VCU on the wire (the real ECU nodes have their own tests)."""
+
+    def __init__(self, node, valve_cmd, torque_nm):
+        self.node = node
+        self.valve_cmd, self.torque_nm = valve_cmd, torque_nm
+        self.pubs = {
+            t.name: node.create_publisher(t.msg_class, t.relative, t.qos_profile)
+            for t in (IO_VALVE_CMD, IO_MOTOR_TORQUE_CMD, CAN_BCU, CAN_MCU, CAN_VCU)
+        }
+        self.got: dict[str, list] = {t.name: [] for t in published_by("plant")}
+        for t in published_by("plant"):
+            node.create_subscription(
+                t.msg_class, t.relative, lambda m, n=t.name: self.on_msg(n, m), t.qos_profile
+            )
+
+    def on_msg(self, name, msg):
+        self.got[name].append(msg)
+        if name == IO_WHEEL_SPEED.name:  # one answer per plant cycle
+            t_ns = stamp_to_ns(msg.header.stamp)
+            self.pubs[IO_VALVE_CMD.name].publish(joint_state(t_ns, WHEELS, position=self.valve_cmd))
+            self.pubs[IO_MOTOR_TORQUE_CMD.name].publish(
+                joint_state(t_ns, MOTOR_CHANNEL, effort=[self.torque_nm])
+            )
+            for t in (CAN_BCU, CAN_MCU, CAN_VCU):
+                self.pubs[t.name].publish(t.msg_class())
+
+
+@pytest.mark.parametrize(("valve", "expect_pressure"), [(1, "rises"), (-1, "stays_zero")])
+def test_plant_node_steps_in_lockstep_and_obeys_the_valves(
+    ros_context, executor, spin, valve, expect_pressure
+):
+    from rclpy.node import Node
+
+    from ebus_plant.plant_node import PlantNode
+
+    ecus = FakeEcus(Node("fake_ecus", context=ros_context), (valve,) * 4, -300.0)
+    executor.add_node(ecus.node)
+    plant = PlantNode(context=ros_context, parameter_overrides=plant_overrides())
+    executor.add_node(plant)
+    assert spin(executor, lambda: plant.done, 20.0), plant.waiting_for()
+    n = plant.cycle + 1  # cycles 0..plant.cycle were published
+    for t in published_by("plant"):
+        if t.rate_hz == 100:
+            assert len(ecus.got[t.name]) == n, t.name  # every cycle, every topic: 100 Hz
+    stamps = [stamp_to_ns(m.header.stamp) for m in ecus.got[PLANT_ODOM.name]]
+    assert stamps == [k * CYCLE_NS for k in range(n)]
+    assert n == 51  # duration 0.5 s at 10 ms, cycle 0 included
+    pressures = [m.effort[0] for m in ecus.got[IO_BRAKE_PRESSURE.name]]
+    if expect_pressure == "rises":
+        assert pressures[-1] > 5e5  # the foot-valve pressure passed through
+    else:
+        assert max(pressures) < 1e3  # exhaust held the chamber at atmosphere
+    motor = ecus.got[IO_MOTOR.name][10]  # 0.1 s: lag settled, wheels not yet locked
+    assert motor.effort[0] == pytest.approx(-300.0, rel=0.05)
+    wheels = ecus.got[PLANT_WHEELS.name][-1]
+    assert list(wheels.name) == list(WHEELS)
+    odom = ecus.got[PLANT_ODOM.name]
+    assert odom[-1].twist.twist.linear.x < odom[0].twist.twist.linear.x  # braking
+
+
+def test_plant_node_refuses_a_bad_parameter_by_name(ros_context):
+    from ebus_plant.params import ParameterError
+    from ebus_plant.plant_node import PlantNode
+
+    overrides = [p for p in plant_overrides() if p.name != "vehicle.mass_kg"]
+    with pytest.raises(ParameterError, match=r"vehicle\.mass_kg"):
+        PlantNode(context=ros_context, parameter_overrides=overrides)
+
+
+def test_ground_truth_topics_are_published_only_by_the_plant():
+    for t in TOPIC_TABLE:
+        if t.kind == "plant":
+            assert t.publisher == "plant"
