@@ -6,8 +6,8 @@ Two models, both pure and deterministic:
   is derived, with a Burckhardt road;
 - `BusModel`, a small longitudinal 4-wheel bus: body with quasi-static load transfer, four wheel
   spins, Burckhardt tyres with a relaxation length, rear wheels driven by the motor through an
-  open differential with the motor's inertia, three-state chamber valves filling towards the
-  foot-valve pressure with first-order dynamics and a switching delay, a first-order motor with
+  open differential with the motor's inertia, three-state chamber valves with orifice-shaped filling
+  towards the foot-valve pressure and choked exhaust, and a switching delay, a first-order motor with
   a torque/power envelope and low-speed regen fade. Deliberately a little different from the
   BCU's calibration (time constants, inertias), so tests see model error. `simulate_stop` closes
   the loop with the pure BCU step, emulating the MCU (envelope clip + first-order lag, status one
@@ -83,28 +83,29 @@ class BusConfig:
     """Design-model bus. Defaults: a 12 m e-bus, laden (all values assumed)."""
 
     mass_kg: float = 18000.0
-    front_share: float = 0.35
-    cg_height_m: float = 1.1
+    front_share: float = 0.36
+    cg_height_m: float = 1.05
     wheelbase_m: float = 5.9
     wheel_radius_m: float = 0.48
     wheel_inertia_front_kg_m2: float = 11.0
     wheel_inertia_rear_kg_m2: float = 24.0
     motor_inertia_kg_m2: float = 0.45
-    driveline_ratio: float = 10.0
-    brake_gain_front_nm_per_pa: float = 0.04
-    brake_gain_rear_nm_per_pa: float = 0.045
+    driveline_ratio: float = 6.2
+    brake_gain_front_nm_per_pa: float = 0.042
+    brake_gain_rear_nm_per_pa: float = 0.036
     brake_threshold_pa: float = 30000.0
     supply_max_pa: float = 800000.0
     foot_valve_tau_s: float = 0.08
-    inflate_tau_s: float = 0.09
-    exhaust_tau_s: float = 0.06
+    inflate_rate_1_s: float = 2.5  # choked fill: dP/dt = rate * P_supply_abs
+    exhaust_tau_s: float = 0.28  # choked exhaust of the absolute pressure
+    atmospheric_pa: float = 101325.0
     valve_delay_s: float = 0.004
     relaxation_length_m: float = 0.25
     motor_tau_s: float = 0.015
-    motor_max_torque_nm: float = 2800.0
+    motor_max_torque_nm: float = 2500.0
     motor_max_power_w: float = 250000.0
-    regen_fade_full_rad_s: float = 40.0
-    regen_fade_zero_rad_s: float = 10.0
+    regen_fade_full_rad_s: float = 60.0
+    regen_fade_zero_rad_s: float = 15.0
     max_decel_demand_mps2: float = 8.0
     resistance_force_n: float = 1500.0
     gravity_mps2: float = 9.81
@@ -112,7 +113,7 @@ class BusConfig:
 
     @staticmethod
     def unladen(**kw) -> BusConfig:
-        return BusConfig(mass_kg=12500.0, front_share=0.38, cg_height_m=1.0, **kw)
+        return BusConfig(mass_kg=12500.0, front_share=0.35, cg_height_m=1.0, **kw)
 
 
 @dataclass(frozen=True)
@@ -171,15 +172,18 @@ def bus_step(
         pedal * cfg.supply_max_pa - s.foot_valve_pa
     )
     pres = []
+    atm = cfg.atmospheric_pa
     for i in range(4):
         pi = s.pressure_pa[i]
-        if eff[i] == 1:
-            if foot > pi:
-                pi += dt / cfg.inflate_tau_s * (foot - pi)
-            else:
-                pi += dt / cfg.exhaust_tau_s * (foot - pi)  # the foot valve vents the line
-        elif eff[i] == -1:
-            pi -= dt / cfg.exhaust_tau_s * pi
+        if eff[i] == 1 and foot > pi:
+            ratio = (pi + atm) / (foot + atm)
+            flow = (
+                1.0 if ratio <= 0.528 else math.sqrt(max(0.0, 1 - ((ratio - 0.528) / 0.472) ** 2))
+            )
+            pi = min(foot, pi + dt * cfg.inflate_rate_1_s * (foot + atm) * flow)
+        elif eff[i] == -1 or (eff[i] == 1 and foot < pi):
+            floor = 0.0 if eff[i] == -1 else foot  # inflate with a lower line: vents to the line
+            pi = max(floor, pi - dt * (pi + atm) / cfg.exhaust_tau_s)
         pres.append(max(pi, 0.0))
     motor = s.motor_torque_nm + dt / cfg.motor_tau_s * (motor_cmd_nm - s.motor_torque_nm)
     # loads with quasi-static transfer from the last deceleration

@@ -6,7 +6,7 @@ the next sample with an orifice-shaped calibration of the chamber (choked fillin
 ``valve_inflate_rate_1_s`` times the absolute supply pressure, choked exhaust with
 ``valve_exhaust_tau_s`` on the absolute pressure), charging the
 solenoid's switching time as lost flow time when the state changes, and picks the state whose
-prediction is nearest the target; it holds unless that gains more than ``pressure_deadband_pa``.
+prediction is nearest the target; within ``pressure_deadband_pa`` of the target it holds.
 A state, once commanded, is kept at least ``valve_min_pulse_s``.
 """
 
@@ -68,14 +68,14 @@ def valve_for_target(
     """Next valve state for a chamber pressure target."""
     if vs.held_s + 1e-12 < p.valve_min_pulse_s:
         return ValveState(vs.cmd, vs.held_s + p.cycle_s)
-    best, best_err = VALVE_HOLD, abs(target_pa - pressure_pa)
-    hold_err = best_err
+    hold_err = abs(target_pa - pressure_pa)
+    if hold_err <= p.pressure_deadband_pa:
+        return command(vs, VALVE_HOLD, p)
+    best, best_err = VALVE_HOLD, hold_err
     for cmd in (VALVE_INFLATE, VALVE_EXHAUST):
         err = abs(target_pa - predicted_pressure_pa(cmd, pressure_pa, supply_pa, vs.cmd, p))
         if err < best_err:
             best, best_err = cmd, err
-    if best != VALVE_HOLD and hold_err - best_err < p.pressure_deadband_pa:
-        best = VALVE_HOLD
     return command(vs, best, p)
 
 

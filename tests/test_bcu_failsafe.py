@@ -1,0 +1,141 @@
+"""Fail-safe with real CAN bytes: MCU_Status stopped, or with corrupt CRCs.
+
+The MCU and VCU are stood in for by CanTransmitters of their DBC frames; the BCU's
+CanReceiver does the E2E checks, exactly as in the node and the batch engine (lockstep: the
+bytes of cycle n-1 arrive at t_n). DESIGN: regen request 0 and friction_only within 3 cycles.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ebus_bcu.app import BcuApp, BcuIoInputs
+from ebus_bcu.params import load_bcu_params
+from ebus_msgs_py.canbus import CanReceiver, CanTransmitter, FrameFault
+from ebus_msgs_py.topics import CYCLE_NS
+
+V = 12.0  # m/s
+R = 0.48
+FAULT_CYCLE = 50
+
+MCU_OK = {
+    "MCU_Status": {
+        "FaultFlags": 0,
+        "ActualTorque": -800,
+        "MotorSpeed": 1480,
+        "AvailRegenTorque": 2500,
+        "AvailDriveTorque": 2500,
+    }
+}
+VCU_OK = {
+    "VCU_BrakeDemand": {"VehicleMode": 1, "PedalTravel": 30.0, "DemandDecel": 2.4},
+    "VCU_RegenAllowance": {
+        "RegenEnable": 1,
+        "RegenTorqueAllowance": 2500,
+        "RegenPowerAllowance": 250,
+    },
+}
+# gentle braking, no wheel slips: series regen blending is on before the fault
+IO = BcuIoInputs(
+    wheel_speed_rad_s=(V / R,) * 4,
+    chamber_pressure_pa=(180e3, 180e3, 120e3, 120e3),
+    foot_valve_pressure_pa=180e3,
+    accel_x_mps2=-2.4,
+    accel_y_mps2=0.0,
+    yaw_rate_rps=0.0,
+)
+
+
+def run(faults: list[FrameFault], cycles: int = 80):
+    app = BcuApp(load_bcu_params(overrides={"strategy": "proposed"}))
+    mcu_tx = CanTransmitter("MCU", faults)
+    vcu_tx = CanTransmitter("VCU")
+    bcu_tx = CanTransmitter("BCU")
+    rx = CanReceiver("BCU")
+    vcu_rx = CanReceiver("VCU")  # reads BCU_Status back from the BCU's real bytes
+    prev: list[bytes] = []
+    outs, status = [], []
+    for n in range(cycles):
+        t_ns = n * CYCLE_NS
+        for buf in prev:
+            rx.receive(buf, t_ns)
+        rx.poll(t_ns)
+        out, frames = app.cycle(n, t_ns, IO, rx)
+        bcu_bytes = bcu_tx.cycle(n, frames)  # raises if any signal is outside the DBC
+        vcu_rx.receive(bcu_bytes, t_ns)
+        outs.append(out.law)
+        status.append(dict(vcu_rx["BCU_Status"].values or {}))
+        prev = [mcu_tx.cycle(n, MCU_OK), vcu_tx.cycle(n, VCU_OK)]
+    return outs, status
+
+
+def first_fallback(outs, start: int) -> int:
+    for n in range(start, len(outs)):
+        o = outs[n]
+        if o.motor_torque_request_nm == 0.0 and o.fallback_active and o.strategy == "friction_only":
+            return n
+    raise AssertionError("no fallback")
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [
+        FrameFault("frame_drop", "MCU_Status", 1.0, 0, 0.0, FAULT_CYCLE * 0.01),
+        FrameFault("frame_corrupt", "MCU_Status", 1.0, 7, 0.0, FAULT_CYCLE * 0.01),
+    ],
+    ids=["frames_stopped", "corrupt_crc"],
+)
+def test_mcu_fault_falls_back_within_three_cycles(fault: FrameFault) -> None:
+    outs, status = run([fault])
+    before = outs[FAULT_CYCLE - 1]
+    # regen blending was active and nothing was flagged before the fault
+    assert before.motor_torque_request_nm < -100.0
+    assert not before.fallback_active and not before.fault_mcu
+    assert status[FAULT_CYCLE - 1]["FaultMcu"] == 0
+    # the first faulty frame is the one of cycle FAULT_CYCLE; the BCU would have received it at
+    # FAULT_CYCLE + 1 (lockstep: bytes of cycle n-1 arrive at t_n). Count from there.
+    first_bad_rx = FAULT_CYCLE + 1
+    n = first_fallback(outs, FAULT_CYCLE)
+    expected = 3 if fault.kind == "frame_drop" else 0  # E2E timeout of 3 missed cycles / bad CRC
+    assert n - first_bad_rx == expected
+    for o in outs[n:]:
+        assert o.motor_torque_request_nm == 0.0
+        assert o.fault_mcu and o.fallback_active and o.strategy == "friction_only"
+    # reported on the bus in BCU_Status (20 ms frame: allow its next slot)
+    flagged = [k for k in range(FAULT_CYCLE, len(status)) if status[k].get("FaultMcu") == 1]
+    assert flagged and flagged[0] - n <= 1
+    assert status[-1]["FallbackActive"] == 1
+
+
+def test_no_fault_no_fallback() -> None:
+    outs, status = run([])
+    assert all(not o.fallback_active for o in outs[2:])
+    assert all(o.motor_torque_request_nm < 0 for o in outs[30:])
+    assert status[-1]["FaultMcu"] == 0
+
+
+def test_recovery_needs_valid_frames_for_the_recovery_time() -> None:
+    p = load_bcu_params()
+    fault = FrameFault("frame_drop", "MCU_Status", 1.0, 0, 0.0, FAULT_CYCLE * 0.01)
+    # the drop fault has no end: emulate one by a transmitter that stops for 10 cycles
+    app = BcuApp(p)
+    mcu_tx, vcu_tx, rx = CanTransmitter("MCU"), CanTransmitter("VCU"), CanReceiver("BCU")
+    prev: list[bytes] = []
+    outs = []
+    recovery_cycles = round(p.mcu_recovery_s / p.cycle_s)
+    total = FAULT_CYCLE + 10 + recovery_cycles + 20
+    for n in range(total):
+        t_ns = n * CYCLE_NS
+        for buf in prev:
+            rx.receive(buf, t_ns)
+        rx.poll(t_ns)
+        out, _ = app.cycle(n, t_ns, IO, rx)
+        outs.append(out.law)
+        mcu = mcu_tx.cycle(n, MCU_OK)
+        prev = [vcu_tx.cycle(n, VCU_OK)] + ([] if FAULT_CYCLE <= n < FAULT_CYCLE + 10 else [mcu])
+    assert fault.kind == "frame_drop"
+    back = FAULT_CYCLE + 10 + 1  # first cycle with a valid frame again
+    assert outs[back + 2].fallback_active  # still latched
+    assert outs[back + recovery_cycles - 5].fallback_active
+    assert not outs[back + recovery_cycles + 5].fallback_active
+    assert outs[-1].motor_torque_request_nm < 0.0
