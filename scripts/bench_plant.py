@@ -13,16 +13,24 @@ import argparse
 import statistics
 import time
 
+from ebus_plant.driver import Driver
 from ebus_plant.params import default_params_path, load_plant_params
 from ebus_plant.plant import PlantInputs, initial_state, step
 from ebus_plant.road import road_from_spec
 
 DT_S = 0.001
 
+SPLIT = {"split": {"left": "dry_asphalt", "right": "wet_asphalt"}}
+UNIFORM = {"surface": "wet_asphalt"}
 
-def bench(steps: int, repeats: int, load: str) -> list[float]:
+
+def bench(
+    steps: int, repeats: int, load: str, road_spec: dict = SPLIT, with_driver: bool = False
+) -> list[float]:
+    """us per step for each repeat. with_driver: add Driver.command (lane_keep) per step."""
     params = load_plant_params(default_params_path(load))
-    road = road_from_spec({"split": {"left": "dry_asphalt", "right": "wet_asphalt"}})
+    road = road_from_spec(road_spec)
+    driver = Driver({"brake_at_s": 0.0, "pedal": 1.0, "pedal_rise_s": 0.1, "steering": "lane_keep"})
     # a fixed cycle of inputs: inflate, hold, exhaust per wheel, regen then drive torque
     cycle = [
         PlantInputs((1, 1, 1, 1), -800.0, 1.0, 0.0),
@@ -33,8 +41,15 @@ def bench(steps: int, repeats: int, load: str) -> list[float]:
     for _ in range(repeats):
         s = initial_state(params, 50.0 / 3.6, 0.7)
         t0 = time.perf_counter()
-        for k in range(steps):
-            s = step(s, cycle[(k // 20) % 3], params, road, DT_S)
+        if with_driver:
+            for k in range(steps):
+                cmd = driver.command(s.t_s, s, params)
+                u = cycle[(k // 20) % 3]
+                u = PlantInputs(u.valve_cmd, u.motor_torque_cmd_nm, cmd.pedal, cmd.steer_rad)
+                s = step(s, u, params, road, DT_S)
+        else:
+            for k in range(steps):
+                s = step(s, cycle[(k // 20) % 3], params, road, DT_S)
         per_step_us.append((time.perf_counter() - t0) / steps * 1e6)
     return per_step_us
 
@@ -45,13 +60,19 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--load", default="laden", choices=("laden", "unladen"))
     args = ap.parse_args()
-    times = bench(args.steps, args.repeats, args.load)
-    med = statistics.median(times)
-    print(
-        f"plant step: {med:.1f} us/step (median of {args.repeats} x {args.steps} steps; "
-        f"min {min(times):.1f}, max {max(times):.1f}); real-time factor at 1 kHz: "
-        f"{1000.0 / med:.1f}"
+    cases = (
+        ("plant step, split-mu road", SPLIT, False),
+        ("plant step, uniform road", UNIFORM, False),
+        ("plant step + lane_keep driver, split-mu", SPLIT, True),
     )
+    for label, spec, drv in cases:
+        times = bench(args.steps, args.repeats, args.load, spec, drv)
+        med = statistics.median(times)
+        print(
+            f"{label}: {med:.1f} us/step (median of {args.repeats} x {args.steps} steps; "
+            f"min {min(times):.1f}, max {max(times):.1f}); real-time factor at 1 kHz: "
+            f"{1000.0 / med:.1f}"
+        )
 
 
 if __name__ == "__main__":

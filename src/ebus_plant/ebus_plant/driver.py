@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from .params import PlantParams
 from .plant import PlantState
@@ -37,8 +36,9 @@ class DriverError(ValueError):
     """A driver spec is malformed (the message names the key)."""
 
 
-@dataclass(frozen=True)
-class DriverCommand:
+class DriverCommand(NamedTuple):
+    """What the driver does now (a NamedTuple: asked for at every plant step)."""
+
     pedal: float  # 0..1
     steer_rad: float  # road-wheel angle demand, + left
 

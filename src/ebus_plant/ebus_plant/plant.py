@@ -61,9 +61,8 @@ INFLATE, HOLD, EXHAUST = 1, 0, -1
 _new_state = tuple.__new__
 
 
-@dataclass(frozen=True)
-class PlantInputs:
-    """Actuator and driver inputs held over one step.
+class PlantInputs(NamedTuple):
+    """Actuator and driver inputs held over one step (a NamedTuple: built every step, cheaply).
 
     valve_cmd: per wheel +1 inflate, 0 hold, -1 exhaust. motor_torque_cmd_nm: shaft, + drives.
     pedal: 0..1 brake pedal travel (sets the foot-valve pressure). steer_rad: road-wheel angle
@@ -785,8 +784,6 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     vx1 = vx_t - dres if vx_t > dres else (vx_t + dres if vx_t < -dres else 0.0)
     dvx = vx1 - vx
     fxa = []
-    fbx = []
-    fby = []
     slip_kin = []
     sfx = 0.0
     sfy = 0.0
@@ -801,8 +798,6 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
         else:
             bx = -f
             by = -ft
-        fbx.append(bx)
-        fby.append(by)
         sfx += bx
         sfy += by
         mz += wx[i] * by - wy[i] * bx
@@ -831,9 +826,10 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     m2 = 0.5 * (om2 + n2)
     m3 = 0.5 * (om3 + n3)
     w_brake = tb0 * m0 + tb1 * m1 + tb2 * m2 + tb3 * m3
+    # tyre power into the body at the contact patches: sum F_i . (v + omega x p_i)
+    # = sfx vxm + sfy vym + mz yrm; into the wheels: r F_xw omega
     w_slip = -r * (fxw[0] * m0 + fxw[1] * m1 + fxw[2] * m2 + fxw[3] * m3)
-    for i in range(4):
-        w_slip -= fbx[i] * (vxm - yrm * wy[i]) + fby[i] * (vym + yrm * wx[i])
+    w_slip -= sfx * vxm + sfy * vym + mz * yrm
     w_m_mid = ratio * 0.5 * (m2 + m3)
     p_shaft = tm * w_m_mid
     if res > 0.0:
