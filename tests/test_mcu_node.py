@@ -171,3 +171,55 @@ def test_mcu_node_parameters_declared_with_ranges(ros_context, executor):
 def test_mcu_node_refuses_out_of_range_parameter(ros_context):
     with pytest.raises(InvalidParameterValueException):
         McuNode(context=ros_context, parameter_overrides=[Parameter("efficiency", value=1.7)])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="EcuNode realtime: rx.receive is stamped with the ROS clock but rx.poll with the "
+    "monotonic time since node start, so a request timeout is never seen (reported to the lead)",
+)
+def test_mcu_node_realtime_ramps_out_when_requests_stop(ros_context, executor, spin):
+    node = McuNode(context=ros_context, parameter_overrides=[Parameter("mode", value="realtime")])
+    drv = rclpy.create_node("mcu_rt_harness", context=ros_context)
+    executor.add_node(node)
+    executor.add_node(drv)
+    pubs = {
+        t.name: drv.create_publisher(t.msg_class, t.relative, t.qos_profile)
+        for t in (IO_MOTOR, CAN_BCU, CAN_BMS)
+    }
+    cmds: list[float] = []
+    drv.create_subscription(
+        IO_MOTOR_TORQUE_CMD.msg_class,
+        IO_MOTOR_TORQUE_CMD.relative,
+        lambda m: cmds.append(m.effort[0]),
+        IO_MOTOR_TORQUE_CMD.qos_profile,
+    )
+    bcu, bms = CanTransmitter("BCU"), CanTransmitter("BMS")
+    talking = [True]
+    n = [0]
+    req = {"AbsActive": 1, "RequestMode": 2, "TorqueRequest": -1500.0, "Strategy": 0}
+
+    def tick() -> None:  # the plant and the BCU, on their own 10 ms timer
+        k = n[0]
+        pubs[IO_MOTOR.name].publish(
+            joint_state(k * CYCLE_NS, MOTOR_CHANNEL, velocity=[SPEED], effort=[0.0])
+        )
+        for name, data in (
+            (CAN_BMS.name, bms.cycle(k, {"BMS_Status": BMS})),
+            (
+                CAN_BCU.name,
+                bcu.cycle(k, {"BCU_MotorTorqueRequest": req, "BCU_Status": BCU_STATUS})
+                if talking[0]
+                else b"",
+            ),
+        ):
+            msg = pubs[name].msg_type()
+            msg.data = data
+            pubs[name].publish(msg)
+        n[0] += 1
+
+    drv.create_timer(CYCLE_S, tick)
+    regen_limit = BMS["MaxChargePower"] * 1e3 / (P.efficiency * SPEED)  # binds here
+    assert spin(executor, lambda: bool(cmds) and cmds[-1] == pytest.approx(-regen_limit), 10.0)
+    talking[0] = False
+    assert spin(executor, lambda: cmds[-1] == 0.0, 2.0)
