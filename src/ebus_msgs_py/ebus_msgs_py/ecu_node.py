@@ -156,7 +156,7 @@ class EcuNode(Node):
             self.gate.put_can(name, msg)
             self._drain()
         else:
-            self.rx.receive(msg.data, self.get_clock().now().nanoseconds)
+            self.rx.receive(msg.data, self._wall_ns())
 
     def _accept(self, name: str, msg) -> None:
         try:
@@ -184,7 +184,11 @@ class EcuNode(Node):
             if period > 2 * CYCLE_S:
                 self.counters["deadline_misses"] += 1
         self._last_tick = now
-        self._run(self.cycle, round((now - self._t0) * 1e9))
+        self._run(self.cycle, self._wall_ns())
+
+    def _wall_ns(self) -> int:
+        """Realtime mode's one time base (frames received, timeouts, cycles): ns since start."""
+        return round((time.monotonic() - self._t0) * 1e9)
 
     def dead(self, t_ns: int) -> bool:
         return self.stop_at_s >= 0 and t_ns >= self.stop_at_s * 1e9
