@@ -1,0 +1,92 @@
+"""The BCU node: a thin adapter between ROS and `BcuApp` (control law in ebus_bcu.bcu).
+
+Reads /io/wheel_speed, /io/brake_pressure, /io/imu and the CAN topics of the senders the BCU
+listens to (VCU, MCU); writes /io/valve_cmd and BCU_MotorTorqueRequest + BCU_Status on its CAN
+topic, every cycle. Calibration: ebus_abs_ws/params/bcu.yaml (``--params-file``); every
+parameter is read-only and declared with its description and range (from BcuParams' metadata).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from ebus_bcu.app import DEENERGISED, BcuApp, BcuIoInputs
+from ebus_bcu.params import BcuParams, ParameterError, default_params_path, load_bcu_params
+from ebus_msgs_py.ecu_node import EcuNode
+from ebus_msgs_py.io import InputError, finite, joint_state, read_joint
+from ebus_msgs_py.topics import (
+    IO_BRAKE_PRESSURE,
+    IO_IMU,
+    IO_VALVE_CMD,
+    IO_WHEEL_SPEED,
+    PRESSURE_CHANNELS,
+    WHEELS,
+)
+
+
+class BcuNode(EcuNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__(
+            "bcu", "BCU", (IO_WHEEL_SPEED, IO_BRAKE_PRESSURE, IO_IMU), (IO_VALVE_CMD,), **kwargs
+        )
+        fields = dataclasses.fields(BcuParams)
+        defaults = dataclasses.asdict(load_bcu_params(default_params_path()))
+        values = self.declare_calibration(
+            defaults,
+            {f.name: f.metadata["range"] for f in fields if f.metadata["range"][0] is not None},
+            {f.name: f.metadata["doc"] for f in fields},
+        )
+        try:
+            params = load_bcu_params(values)
+        except ParameterError as exc:
+            raise ValueError(f"bcu: {exc}") from exc
+        self.app = BcuApp(params)
+        self._io: dict[str, tuple[float, ...]] = {}
+
+    def on_input(self, name: str, msg) -> None:
+        if name == IO_WHEEL_SPEED.name:
+            self._io["wheel"] = read_joint(msg, WHEELS, "velocity", name)
+        elif name == IO_BRAKE_PRESSURE.name:
+            self._io["pressure"] = read_joint(msg, PRESSURE_CHANNELS, "effort", name)
+        elif name == IO_IMU.name:
+            a, w = msg.linear_acceleration, msg.angular_velocity
+            self._io["imu"] = finite((a.x, a.y, w.z), name)
+        else:
+            raise InputError(f"{name}: not a BCU input")
+
+    def _valve_msg(self, t_ns: int, valve_cmd) -> dict[str, object]:
+        return {
+            IO_VALVE_CMD.name: joint_state(t_ns, WHEELS, position=[float(v) for v in valve_cmd])
+        }
+
+    def compute(self, n: int, t_ns: int):
+        if len(self._io) < 3:  # realtime start-up: not every line heard yet
+            return self._valve_msg(t_ns, DEENERGISED.valve_cmd), {}
+        p = self._io["pressure"]
+        ax, ay, yaw = self._io["imu"]
+        io = BcuIoInputs(self._io["wheel"], p[:4], p[4], ax, ay, yaw)
+        out, frames = self.app.cycle(n, t_ns, io, self.rx)
+        return self._valve_msg(t_ns, out.valve_cmd), frames
+
+    def deenergised_outputs(self, t_ns: int):
+        return self._valve_msg(t_ns, DEENERGISED.valve_cmd)
+
+    def diagnostic_values(self) -> dict[str, float]:
+        return super().diagnostic_values() | self.app.counters()
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BcuNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
