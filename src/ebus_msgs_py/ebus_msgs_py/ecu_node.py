@@ -112,7 +112,7 @@ class EcuNode(Node):
         self.diag_pub = self.create_publisher(
             DIAGNOSTICS.msg_class, DIAGNOSTICS.relative, DIAGNOSTICS.qos_profile
         )
-        self._latest_io: dict[str, object] = {}
+        self._sim_ns = 0  # realtime: latest simulator stamp seen on an /io input
         if self.mode == "lockstep":
             self.gate = CycleGate(
                 [t.name for t in self.io_inputs], [t.name for t in self.can_inputs], can_lag=1
@@ -149,6 +149,7 @@ class EcuNode(Node):
             self.gate.put_io(name, cycle_of_stamp(msg.header.stamp), msg)
             self._drain()
         else:
+            self._sim_ns = max(self._sim_ns, stamp_to_ns(msg.header.stamp))
             self._accept(name, msg)
 
     def _on_can(self, name: str, msg) -> None:
@@ -184,7 +185,9 @@ class EcuNode(Node):
             if period > 2 * CYCLE_S:
                 self.counters["deadline_misses"] += 1
         self._last_tick = now
-        self._run(self.cycle, self._wall_ns())
+        # Outputs carry the simulator's time base (like a HIL I/O board stamping with the rig's
+        # clock), so a recording's log times agree; E2E timeouts run on this ECU's own clock.
+        self._run(self.cycle, self._sim_ns, self._wall_ns())
 
     def _wall_ns(self) -> int:
         """Realtime mode's one time base (frames received, timeouts, cycles): ns since start."""
@@ -193,8 +196,8 @@ class EcuNode(Node):
     def dead(self, t_ns: int) -> bool:
         return self.stop_at_s >= 0 and t_ns >= self.stop_at_s * 1e9
 
-    def _run(self, n: int, t_ns: int) -> None:
-        self.rx.poll(t_ns)
+    def _run(self, n: int, t_ns: int, rx_now_ns: int | None = None) -> None:
+        self.rx.poll(t_ns if rx_now_ns is None else rx_now_ns)
         if self.dead(t_ns):
             if self.mode == "realtime":
                 return  # a dead ECU on a real bench is silent
