@@ -123,3 +123,15 @@ def test_descriptions_cover_every_parameter(flat: dict) -> None:
     desc = parameter_descriptions()
     assert set(desc) == set(flat)
     assert all(d["description"] for d in desc.values())
+
+
+def test_pure_plant_modules_do_not_import_rclpy() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; import ebus_plant.params, ebus_plant.road, ebus_plant.driver, "
+        "ebus_plant.plant; print('rclpy' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
