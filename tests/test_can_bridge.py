@@ -111,9 +111,11 @@ def test_bad_bus_nodes_refused():
 
 
 def _open(interface: str, channel: str):
+    kwargs = {}
     if interface == "udp_multicast":
         pytest.importorskip("msgpack", reason="python-can's udp_multicast needs msgpack")
-    return can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        kwargs["port"] = 43113 + os.getpid() % 2000  # no cross-talk with other test processes
+    return can.Bus(interface=interface, channel=channel, receive_own_messages=False, **kwargs)
 
 
 @pytest.fixture(params=["virtual", "udp_multicast"])
@@ -122,9 +124,7 @@ def buses(request):
     if request.param == "virtual":
         channel = f"ebus_test_{os.getpid()}"
     else:
-        from can.interfaces.udp_multicast import UdpMulticastBus
-
-        channel = UdpMulticastBus.DEFAULT_GROUP_IPv4
+        channel = f"239.74.163.{10 + os.getpid() % 200}"  # an IPv4 group of our own
     bridge_bus = _open(request.param, channel)
     bench = _open(request.param, channel)
     try:
@@ -184,11 +184,17 @@ def test_bridge_node_both_ways_bytes_untouched(ros_context, executor, spin, buse
     assert bcu_rx["MCU_Status"].values["ActualTorque"] == MCU_STATUS["ActualTorque"]
     # no echo: the bridge heard its own /can/mcu_tx publications and did not send them back
     assert spin(executor, lambda: core.counters["ros_ignored"] >= len(got[CAN_MCU.name]), 10.0)
-    assert bench.recv(timeout=0.0) is None
+    mcu_id = CAN.frame("MCU_Status").frame_id
+    late = []
+    while (m := bench.recv(timeout=0.0)) is not None:
+        late.append(m.arbitration_id)
+    # udp_multicast loops every sender's frames back to it (python-can cannot filter them):
+    # the bench may read its own 3 frames, never a copy from the bridge
+    assert late.count(mcu_id) <= (3 if bench.__class__.__name__ == "UdpMulticastBus" else 0)
     assert got[CAN_VCU.name] == got[CAN_BMS.name] == []
     assert core.side == {"BCU": ROS, "MCU": BUS}
-    assert core.counters["to_bus"] == len(expected)
-    assert core.counters["to_ros"] == 3
+    assert core.counters["to_bus"] == len(expected)  # the bridge wrote the BCU frames only
+    assert core.counters["to_ros"] == 3  # each bench frame reached ROS once
 
 
 # --- the command ---------------------------------------------------------------------------------
