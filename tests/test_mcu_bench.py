@@ -82,3 +82,43 @@ def test_bench_mcu_without_io_sends_nothing(bus_pair):
     mcu.cycle(0)
     assert outputs[-1].torque_cmd_nm == 0.0
     assert bench.recv(timeout=0.0) is None
+
+
+def test_io_board_passes_motor_lines(ros_context, executor, spin):
+    import rclpy
+
+    from ebus_mcu.app import McuIoOutputs
+    from ebus_mcu.io_board import McuIoBoard
+    from ebus_msgs_py.io import joint_state, stamp_to_ns
+    from ebus_msgs_py.topics import IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
+
+    board = McuIoBoard(context=ros_context)
+    drv = rclpy.create_node("io_board_harness", context=ros_context)
+    executor.add_node(board)
+    executor.add_node(drv)
+    pub = drv.create_publisher(IO_MOTOR.msg_class, IO_MOTOR.relative, IO_MOTOR.qos_profile)
+    cmds = []
+    drv.create_subscription(
+        IO_MOTOR_TORQUE_CMD.msg_class,
+        IO_MOTOR_TORQUE_CMD.relative,
+        cmds.append,
+        IO_MOTOR_TORQUE_CMD.qos_profile,
+    )
+    assert board.io_in() is None
+    pub.publish(joint_state(70 * CYCLE_NS, MOTOR_CHANNEL, velocity=[123.0], effort=[-45.0]))
+    assert spin(executor, lambda: board.io_in() is not None, 10.0)
+    assert board.io_in() == McuIoInputs(123.0, -45.0)
+    board.io_out(McuIoOutputs(-321.0))
+    assert spin(executor, lambda: bool(cmds), 10.0)
+    assert cmds[0].effort[0] == -321.0
+    assert stamp_to_ns(cmds[0].header.stamp) == 70 * CYCLE_NS
+    pub.publish(joint_state(71 * CYCLE_NS, MOTOR_CHANNEL, velocity=[float("nan")], effort=[0.0]))
+    assert spin(executor, lambda: board.rejected_inputs == 1, 10.0)
+    assert board.io_in() == McuIoInputs(123.0, -45.0)
+
+
+def test_bench_main_bad_arguments_exit_2(capsys):
+    from ebus_mcu.io_board import main
+
+    assert main(["--interface", "no_such_interface", "--channel", "x"]) == 2
+    assert "no_such_interface" in capsys.readouterr().err

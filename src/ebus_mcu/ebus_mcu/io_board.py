@@ -53,3 +53,57 @@ class McuIoBoard(Node):
         with self._lock:
             t_ns = self._stamp_ns
         self.pub.publish(joint_state(t_ns, MOTOR_CHANNEL, effort=[out.torque_cmd_nm]))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ebus_mcu.io_board --interface I --channel C [--params-file mcu.yaml]``:
+    the MCU outside ROS (BenchMcu on a python-can bus) with this I/O card to a realtime graph.
+    Run ``ebus can-bridge --interface I --channel C --bus-nodes MCU`` and the graph without
+    its MCU node."""
+    import argparse
+    import sys
+
+    import can
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from ebus_mcu.bench import BenchMcu
+    from ebus_mcu.mcu import default_params_path, load_mcu_params
+
+    parser = argparse.ArgumentParser(prog="python -m ebus_mcu.io_board", description=main.__doc__)
+    parser.add_argument("--interface", required=True)
+    parser.add_argument("--channel", required=True)
+    parser.add_argument("--bitrate", type=int, default=None)
+    parser.add_argument("--params-file", default=str(default_params_path()))
+    args = parser.parse_args(argv)
+    try:
+        params = load_mcu_params(args.params_file)
+        extra = {} if args.bitrate is None else {"bitrate": args.bitrate}
+        bus = can.Bus(
+            interface=args.interface, channel=args.channel, receive_own_messages=False, **extra
+        )
+    except (ValueError, OSError, ImportError, can.CanError) as exc:
+        print(f"mcu bench: error: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init()
+    stop = threading.Event()
+    board = None
+    try:
+        board = McuIoBoard()
+        mcu = BenchMcu(params, bus, board.io_in, board.io_out)
+        task = threading.Thread(target=mcu.run, args=(stop,), daemon=True)
+        task.start()
+        rclpy.spin(board)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        stop.set()
+        if board is not None:
+            board.destroy_node()
+        rclpy.try_shutdown()
+        bus.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -17,7 +17,8 @@ driver loops back, nothing goes round: bus frames of ROS-side senders (our own e
 ECU sending the same IDs) are dropped and counted as ``conflicts``; ROS messages on a bus-side
 sender's topic (the bridge's own publications coming back through its subscription, or a
 conflicting ROS node) are ignored and counted as ``ros_ignored``. The bus is opened with
-``receive_own_messages=False``. Frames with an ID the DBC does not know are counted and dropped
+``receive_own_messages=False``; udp_multicast hands a sender its own frames back regardless, and
+the side rule drops them. Frames with an ID the DBC does not know are counted and dropped
 (there is no topic for them).
 
 The bridge is a realtime component: a lockstep graph waits for every CAN cycle of every sender,
