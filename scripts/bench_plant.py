@@ -25,9 +25,18 @@ UNIFORM = {"surface": "wet_asphalt"}
 
 
 def bench(
-    steps: int, repeats: int, load: str, road_spec: dict = SPLIT, with_driver: bool = False
+    steps: int,
+    repeats: int,
+    load: str,
+    road_spec: dict = SPLIT,
+    with_driver: bool = False,
+    clock=time.process_time,
 ) -> list[float]:
-    """us per step for each repeat. with_driver: add Driver.command (lane_keep) per step."""
+    """us per step for each repeat. with_driver: add Driver.command (lane_keep) per step.
+
+    The default clock is this process's CPU time: on a shared 2-core machine other processes'
+    load inflates wall-clock figures (main() prints both).
+    """
     params = load_plant_params(default_params_path(load))
     road = road_from_spec(road_spec)
     driver = Driver({"brake_at_s": 0.0, "pedal": 1.0, "pedal_rise_s": 0.1, "steering": "lane_keep"})
@@ -40,7 +49,7 @@ def bench(
     per_step_us = []
     for _ in range(repeats):
         s = initial_state(params, 50.0 / 3.6, 0.7)
-        t0 = time.perf_counter()
+        t0 = clock()
         if with_driver:
             for k in range(steps):
                 cmd = driver.command(s.t_s, s, params)
@@ -50,7 +59,7 @@ def bench(
         else:
             for k in range(steps):
                 s = step(s, cycle[(k // 20) % 3], params, road, DT_S)
-        per_step_us.append((time.perf_counter() - t0) / steps * 1e6)
+        per_step_us.append((clock() - t0) / steps * 1e6)
     return per_step_us
 
 
@@ -66,12 +75,13 @@ def main() -> None:
         ("plant step + lane_keep driver, split-mu", SPLIT, True),
     )
     for label, spec, drv in cases:
-        times = bench(args.steps, args.repeats, args.load, spec, drv)
-        med = statistics.median(times)
+        cpu = bench(args.steps, args.repeats, args.load, spec, drv)
+        wall = bench(args.steps, args.repeats, args.load, spec, drv, clock=time.perf_counter)
+        med = statistics.median(cpu)
         print(
-            f"{label}: {med:.1f} us/step (median of {args.repeats} x {args.steps} steps; "
-            f"min {min(times):.1f}, max {max(times):.1f}); real-time factor at 1 kHz: "
-            f"{1000.0 / med:.1f}"
+            f"{label}: {med:.1f} us/step CPU (median of {args.repeats} x {args.steps} steps, "
+            f"min {min(cpu):.1f}, max {max(cpu):.1f}); wall clock {statistics.median(wall):.1f} "
+            f"us/step; real-time factor at 1 kHz: {1000.0 / med:.1f}"
         )
 
 

@@ -304,3 +304,20 @@ def test_wheel_order_and_field_names_match_the_contract(laden: PlantParams) -> N
     sn = sense(initial_state(laden, 10.0, 0.5), laden, road)
     assert sn.soc_pct == pytest.approx(50.0)
     assert sn.wheel_speed_rad_s[0] == pytest.approx(10.0 / laden.wheel_radius_m)
+
+
+@pytest.mark.parametrize(
+    "u",
+    [
+        PlantInputs((1, 1, 1, 1), math.nan, 0.0, 0.0),
+        PlantInputs((1, 1, 1, 1), 0.0, math.inf, 0.0),
+        PlantInputs((1, 1, 1, 1), 0.0, 0.0, math.nan),
+        PlantInputs((1, 2, 1, 1), 0.0, 0.0, 0.0),
+    ],
+)
+def test_bad_inputs_raise_instead_of_poisoning_the_state(
+    laden: PlantParams, u: PlantInputs
+) -> None:
+    s = initial_state(laden, 10.0, 0.5)
+    with pytest.raises(ValueError, match=r"valve_cmd|non-finite"):
+        step(s, u, laden, road_from_spec({"surface": "dry_asphalt"}), DT)

@@ -444,6 +444,11 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     """
     c = p.derived
     dt = dt_s
+    isfinite = math.isfinite
+    if not (
+        isfinite(u.motor_torque_cmd_nm) and isfinite(u.pedal) and isfinite(u.steer_rad) and dt > 0.0
+    ):
+        raise ValueError(f"non-finite plant input or step: {u!r}, dt_s={dt_s!r}")
     sqrt = math.sqrt
 
     # --- steering system (rate limited) and foot valve with the line dead time
@@ -514,6 +519,8 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
                     pc -= ka * pc * psi
                     if pc < tgt:
                         pc = tgt
+        elif cmd != HOLD:
+            raise ValueError(f"valve_cmd[{i}] = {cmd!r}: must be +1 inflate, 0 hold, -1 exhaust")
         pg = pc - p_atm
         pres.append(pg)
         tcap.append(kb[i] * (pg - p_thr) if pg > p_thr else 0.0)
