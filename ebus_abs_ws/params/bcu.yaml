@@ -49,14 +49,14 @@ bcu:
     slip_target: 0.12                       # assumed: >= 97 % of peak mu on dry/wet asphalt and snow (Burckhardt)
     phase_plane_rate_1_s: 20.0              # assumed: k; 50 ms time constant, 5 cycles
     phase_plane_discrete: true              # ours: exact discrete-time rate at the 10 ms cycle
-    fx_estimator: torque_balance            # ours: each wheel's own F_x = (T_b + J domega) / r (see docs/BCU.md); "load": m a x load share
+    fx_estimator: torque_balance            # ours: each wheel's own F_x = (T_b + J domega) / r (see ebus_bcu/bcu.py); "load": m a x load share
     steady_torque_tau_s: 0.0                # assumed: no extra lag in the steady path (lag slows the approach to lambda*)
     # --- ABS entry / exit (phase-plane strategies)
     abs_entry_slip: 0.1                     # assumed: just below lambda*
     abs_entry_decel_margin_mps2: 4.0        # assumed: wheel decelerates 0.4 g faster than the bus
     abs_entry_min_slip: 0.05                # assumed: with the decel criterion
     abs_exit_s: 0.3                         # assumed: driver demand below the ABS torque for 300 ms
-    abs_min_speed_mps: 1.5                  # assumed: ABS off below ~5 km/h (UN R13 checks lock above 15 km/h)
+    abs_min_speed_mps: 2.5                  # assumed: ABS off below 9 km/h (UN R13 checks lock above 15 km/h; slip is ill-conditioned near standstill)
     # --- rule-based pneumatic ABS (friction_only)
     rb_release_slip: 0.15                   # assumed: conventional ABS slip threshold
     rb_decel_margin_mps2: 4.0               # assumed: -a threshold, relative to the body decel
