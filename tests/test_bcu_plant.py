@@ -1,0 +1,61 @@
+"""Plant in the loop: UN R13 Annex 13 adhesion utilisation with the real plant, MCU and VCU.
+
+The harness is the batch engine (ebus_sim.batch.run_batch): the very same pure steps as the node
+graph (PlantSimulator at 1 kHz, BcuApp, McuApp, VcuApp) and real CAN bytes through the DBC with
+E2E, in lockstep order. No emulation: the MCU's envelope and the VCU's pedal map are theirs.
+
+epsilon = z_AL / k with z_AL = 0.849 / t(45 -> 15 km/h), start 55 km/h, k the road's peak
+friction; UN R13 asks epsilon >= 0.75.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ebus_sim.batch import run_batch
+from ebus_sim.scenario import load
+
+SURFACES = ("dry_asphalt", "wet_asphalt", "snow")
+LOADS = ("laden", "unladen")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for strategy in ("proposed", "friction_only", "proposed_plus"):
+        for surface in SURFACES:
+            for vehicle in LOADS:
+                scenario, _ = load(f"r13_adhesion_{surface}_{vehicle}")
+                out[strategy, surface, vehicle] = run_batch(scenario, strategy).metrics
+    return out
+
+
+@pytest.mark.parametrize("strategy", ["proposed", "friction_only"])
+@pytest.mark.parametrize("surface", SURFACES)
+@pytest.mark.parametrize("vehicle", LOADS)
+def test_adhesion_utilisation_meets_r13(runs, strategy, surface, vehicle) -> None:
+    m = runs[strategy, surface, vehicle]
+    assert m["epsilon"] >= 0.75
+    assert m["epsilon"] <= 1.05  # sanity: a braking rate above the road's peak is a bug
+    assert m["wheel_lock_s"] == 0.0
+
+
+@pytest.mark.parametrize("surface", SURFACES)
+@pytest.mark.parametrize("vehicle", LOADS)
+def test_proposed_at_least_as_good_as_friction_only(runs, surface, vehicle) -> None:
+    """DESIGN: expect proposed >= friction_only on epsilon (stopping distance follows)."""
+    prop, fric = runs["proposed", surface, vehicle], runs["friction_only", surface, vehicle]
+    assert prop["epsilon"] >= fric["epsilon"] - 0.005
+    assert prop["slip_rms"] < fric["slip_rms"]
+
+
+@pytest.mark.parametrize("surface", SURFACES)
+@pytest.mark.parametrize("vehicle", LOADS)
+def test_regen_bias_recovers_energy_during_abs(runs, surface, vehicle) -> None:
+    """The pitfall measured on the plant: proposed's motor modulates around zero (on snow it
+    ends up net negative: T_dyna < 0 on average); proposed_plus's regen bias and adaptive de-bias
+    recover energy on every surface without giving up adhesion."""
+    plus, prop = runs["proposed_plus", surface, vehicle], runs["proposed", surface, vehicle]
+    assert plus["regen_energy_j"] > prop["regen_energy_j"] + 10e3
+    assert plus["regen_energy_j"] > runs["friction_only", surface, vehicle]["regen_energy_j"]
+    assert plus["epsilon"] >= 0.75
