@@ -8,8 +8,19 @@ also limits its torque (the physics), so this is checked on the parameters and o
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from ebus_mcu.mcu import default_params_path, load_mcu_params, torque_limits
+from ebus_mcu.mcu import (
+    McuInputs,
+    default_params_path,
+    initial_state,
+    load_mcu_params,
+    step,
+    torque_limits,
+)
+from ebus_msgs_py.can import matrix
+from ebus_msgs_py.e2e import E2EStatus
 from ebus_plant.params import default_params_path as plant_params_path
 from ebus_plant.params import load_plant_params
 from ebus_plant.plant import battery_power_limits_w, motor_torque_limits_nm
@@ -17,6 +28,7 @@ from ebus_vcu.vcu import default_params_path as vcu_params_path
 from ebus_vcu.vcu import load_vcu_params
 
 MCU = load_mcu_params(default_params_path())
+CAN = matrix()
 PAIRS = {
     "max_torque_nm": "motor_max_torque_nm",
     "max_power_w": "motor_max_power_w",
@@ -50,3 +62,41 @@ def test_vcu_maxima_are_the_motor():
     vcu = load_vcu_params(vcu_params_path())
     assert vcu.regen_torque_max_nm == MCU.max_torque_nm
     assert vcu.regen_power_max_w == MCU.max_power_w
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    soc=st.floats(0.0, 1.0),
+    speed_rad_s=st.floats(0.0, 420.0),
+    requests=st.lists(st.floats(-4000.0, 4000.0), min_size=1, max_size=20),
+)
+def test_mcu_within_plant_limits_at_any_soc(soc, speed_rad_s, requests):
+    """Requests through the DBC, BMS limits from the plant's battery at this SOC, as the
+    plant's BMS reports them: the command stays within the plant's own torque limits, up to the
+    BMS_Status power resolution (4 kW, rounded to nearest by the DBC encoding)."""
+    plant = load_plant_params(plant_params_path("laden"))
+    charge_w, discharge_w = battery_power_limits_w(plant, soc)
+    bms_values = {
+        "BmsFault": 0,
+        "SOC": soc * 100.0,
+        "PackVoltage": 650.0,
+        "PackCurrent": 0.0,
+        "MaxChargePower": min(charge_w / 1e3, 500.0),
+        "MaxDischargePower": min(discharge_w / 1e3, 500.0),
+    }
+    bms = wire("BMS_Status", bms_values)
+    plant_regen, plant_drive = motor_torque_limits_nm(plant, speed_rad_s, soc)
+    slack_nm = 2e3 / max(speed_rad_s * MCU.efficiency, 1e-9) * (1 + 1e-9) + 1e-6
+    state = initial_state(MCU)
+    for k, req in enumerate(requests):
+        values = {"AbsActive": 1, "RequestMode": 2, "TorqueRequest": req, "Strategy": 0}
+        request = wire("BCU_MotorTorqueRequest", values, k)
+        inputs = McuInputs(request, E2EStatus.OK, speed_rad_s, 0.0, bms, E2EStatus.OK)
+        state, out = step(state, inputs, MCU)
+        assert -plant_regen - slack_nm <= out.torque_cmd_nm <= plant_drive + slack_nm
+        assert -MCU.max_torque_nm <= out.torque_cmd_nm <= MCU.max_torque_nm
+
+
+def wire(frame: str, values: dict, counter: int = 0) -> dict[str, float]:
+    spec = CAN.frame(frame)
+    return CAN.decode(spec.frame_id, CAN.encode(frame, values, counter))[1]
