@@ -77,17 +77,21 @@ class Driver:
             return 0.0
         if self.pedal_rise_s <= 0.0:
             return self.pedal
-        return self.pedal * min((t_s - self.brake_at_s) / self.pedal_rise_s, 1.0)
+        frac = (t_s - self.brake_at_s) / self.pedal_rise_s
+        return self.pedal * (frac if frac < 1.0 else 1.0)
 
     def command(self, t_s: float, state: PlantState, params: PlantParams) -> DriverCommand:
+        """Pedal travel and road-wheel steer demand now (called every plant step: no min/max)."""
         pedal = self.pedal_at(t_s)
         if not self.lane_keep:
             return DriverCommand(pedal, 0.0)
-        lp = max(abs(state.vx_mps) * params.driver_preview_time_s, params.driver_preview_min_m)
+        lp = abs(state.vx_mps) * params.driver_preview_time_s
+        if lp < params.driver_preview_min_m:
+            lp = params.driver_preview_min_m
         e = state.y_m + lp * math.sin(state.yaw_rad)
         delta = -params.driver_lateral_gain * math.atan(
-            2.0 * params.vehicle_wheelbase_m * e / lp**2
+            2.0 * params.vehicle_wheelbase_m * e / (lp * lp)
         )
         delta -= params.driver_yaw_rate_gain_s * state.yaw_rate_rps
         smax = params.driver_steer_max_rad
-        return DriverCommand(pedal, min(max(delta, -smax), smax))
+        return DriverCommand(pedal, smax if delta > smax else (-smax if delta < -smax else delta))

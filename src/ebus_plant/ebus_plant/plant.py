@@ -59,6 +59,7 @@ INFLATE, HOLD, EXHAUST = 1, 0, -1
 
 # builds a PlantState without the Python-level NamedTuple __new__ (a C call; hot path only)
 _new_state = tuple.__new__
+_WHEEL_INDEX = (0, 1, 2, 3)
 
 
 class PlantInputs(NamedTuple):
@@ -638,9 +639,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     relax_a = []
     dens = []
     vlong = []
-    for i in range(4):
-        xi = wx[i]
-        yi = wy[i]
+    for i, xi, yi, wi, lri, fzi in zip(_WHEEL_INDEX, wx, wy, om, lam_r, fz, strict=True):
         vxi = vx - yr * yi
         vyi = vy + yr * xi
         if i < 2:
@@ -650,7 +649,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
             vl = vxi
             vt = vyi
         vlong.append(vl)
-        wr = om[i] * r
+        wr = wi * r
         avl = vl if vl >= 0.0 else -vl
         awr = wr if wr >= 0.0 else -wr
         den = avl if avl > awr else awr
@@ -667,7 +666,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
                 ai += 1.0 - avl / vfade
             if ai > 1.0:
                 ai = 1.0
-            lam = lam_r[i] + ai * (lam - lam_r[i])
+            lam = lri + ai * (lam - lri)
         else:
             ai = 1.0
         relax_a.append(ai)
@@ -682,7 +681,6 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
             else:
                 sf = sa if x0 + xi * cpsi - yi * spsi < at_m else sb
             sc1, sc2, sc3 = sf.c1, sf.c2, sf.c3
-        fzi = fz[i]
         sres = sqrt(lam * lam + sy * sy)
         if sres > 1e-9:
             if sres < 1.0:
@@ -795,10 +793,11 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     sfx = 0.0
     sfy = 0.0
     mz = 0.0
-    for i in range(4):
-        f = fxw[i] + kvx[i] * dvx
+    for i, fw, kv, ft, xi, yi, vl, wn in zip(
+        _WHEEL_INDEX, fxw, kvx, fyw, wx, wy, vlong, om_new, strict=True
+    ):
+        f = fw + kv * dvx
         fxa.append(f)
-        ft = fyw[i]
         if i < 2:
             bx = ft * sd_ - f * cd_
             by = -f * sd_ - ft * cd_
@@ -807,9 +806,8 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
             by = -ft
         sfx += bx
         sfy += by
-        mz += wx[i] * by - wy[i] * bx
-        vl = vlong[i]
-        wr = om_new[i] * r
+        mz += xi * by - yi * bx
+        wr = wn * r
         avl = vl if vl >= 0.0 else -vl
         awr = wr if wr >= 0.0 else -wr
         den = avl if avl > awr else awr
