@@ -24,10 +24,9 @@ def decoded(path: Path) -> dict[str, list[tuple[int, object]]]:
     """Every message of a recording, decoded, per topic: (log time, message)."""
     from ebus_sim.mcap_io import read_messages
 
-    out: dict[str, list[tuple[int, object]]] = {}
-    for m in read_messages(path):
-        out.setdefault(m.topic, []).append((m.log_time_ns, m.message))
-    return out
+    by_topic, report = read_messages(path)
+    assert not report.truncated, report.describe()
+    return {k: [(m.log_time_ns, m.decoded) for m in v] for k, v in by_topic.items()}
 
 
 def as_plain(msg) -> object:

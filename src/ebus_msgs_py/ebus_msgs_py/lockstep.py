@@ -9,8 +9,11 @@ Cycle n is at t_n = n * CYCLE_NS (10 ms). Per cycle:
    frame one cycle after it is sent, like a real ECU that reads the bus at the start of its
    task). It then publishes its /io outputs stamped t_n and exactly one CAN cycle message (with
    the frames due in that cycle, possibly none).
-3. The plant integrates from t_n to t_n+1 once it holds every ECU's /io command stamped t_n and
-   every ECU's CAN cycle n (the acknowledgement), applying the commands over that interval.
+3. The plant integrates from t_n to t_n+1 once it holds every /io command stamped t_n (the
+   BCU's valve states, the MCU's torque command), applying them over that interval. The VCU,
+   which drives no I/O line, cannot fall behind either: the BCU and MCU wait for its CAN cycle
+   n-1 before they answer cycle n. (Three fewer messages per cycle than an explicit CAN
+   acknowledgement to the plant, and the same inputs for every step.)
 
 DDS delivers each publisher's messages reliably and in order, so the k-th message received on a
 CAN topic is that sender's cycle k-1; no time stamp is needed inside CAN data. Inputs arrive in
@@ -33,7 +36,7 @@ class CycleGate:
 
     ``io_inputs``: names of stamped inputs needed at the cycle itself (stamp == t_n).
     ``can_inputs``: names of CAN topics whose cycles 0..n-1 are needed (``can_lag`` = 1), or
-    0..n (``can_lag`` = 0, the plant waiting for the ECUs' acknowledgement of cycle n).
+    0..n (``can_lag`` = 0: the same cycle).
     """
 
     io_inputs: Iterable[str]

@@ -1,8 +1,7 @@
 """The plant node: the HIL real-time simulator. Steps the pure models, drives the I/O lines.
 
 Lockstep (default): publishes cycle n (clock, sensors, ground truth, the BMS's CAN cycle), then
-waits for every ECU's commands and CAN cycle n (ebus_msgs_py.lockstep) before integrating to
-t_n+1. Realtime: a wall-clock timer integrates one cycle with the latest commands.
+waits for the ECUs' commands for cycle n (ebus_msgs_py.lockstep) before integrating to t_n+1. Realtime: a wall-clock timer integrates one cycle with the latest commands.
 The run ends at standstill (after braking) or at duration_s; ``done`` is then set.
 """
 
@@ -23,10 +22,7 @@ from ebus_msgs_py.ecu_node import cycle_of_stamp, parse_frame_faults
 from ebus_msgs_py.io import InputError, read_joint
 from ebus_msgs_py.lockstep import CycleGate
 from ebus_msgs_py.topics import (
-    CAN_BCU,
     CAN_BMS,
-    CAN_MCU,
-    CAN_VCU,
     CLOCK,
     CYCLE_NS,
     CYCLE_S,
@@ -65,7 +61,6 @@ PUBLISHED = (
     CAN_BMS,
 )
 COMMANDS = (IO_VALVE_CMD, IO_MOTOR_TORQUE_CMD)
-ACKS = (CAN_VCU, CAN_BCU, CAN_MCU)
 
 
 _TYPES = {
@@ -129,11 +124,9 @@ class PlantNode(Node):
                 t.msg_class, t.relative, lambda m, n=t.name: self._on_cmd(n, m), t.qos_profile
             )
         if self.mode == "lockstep":
-            self.gate = CycleGate([t.name for t in COMMANDS], [t.name for t in ACKS], can_lag=0)
-            for t in ACKS:
-                self.create_subscription(
-                    t.msg_class, t.relative, lambda m, n=t.name: self._on_ack(n, m), t.qos_profile
-                )
+            # The plant waits for the two ECUs that drive its I/O lines; the VCU (CAN only) is
+            # held in step by its consumers, which wait for its CAN cycles (lockstep.py).
+            self.gate = CycleGate([t.name for t in COMMANDS], [], can_lag=0)
             self._publish_cycle()  # cycle 0; transient-local QoS delivers it to late joiners
         else:
             self._publish_cycle()
@@ -157,10 +150,6 @@ class PlantNode(Node):
         else:
             self._apply(name, msg)
 
-    def _on_ack(self, name: str, msg) -> None:
-        self.gate.put_can(name, msg)
-        self._drain()
-
     def _drain(self) -> None:
         while not self.done and self.gate.ready():
             _, io, _ = self.gate.take()
@@ -176,10 +165,18 @@ class PlantNode(Node):
         """Every ECU has answered the cycle last published: end the run or integrate on."""
         if self.sim.finished():
             self.done = True
+            self.wall_done = time.monotonic()
             return
+        if self.cycle == 0:  # every ECU is up: the run proper starts
+            self.wall_first = time.monotonic()
         self.sim.advance_cycle(self.valve_cmd, self.torque_cmd_nm)
         self.cycle += 1
         self._publish_cycle()
+
+    def run_timing(self) -> dict[str, float]:
+        """Simulated and wall time of the run proper (from the first cycle every ECU answered)."""
+        wall = getattr(self, "wall_done", time.monotonic()) - getattr(self, "wall_first", 0.0)
+        return {"cycles": self.cycle, "sim_s": self.cycle * CYCLE_S, "wall_s": wall}
 
     def waiting_for(self) -> list[str]:
         return self.gate.waiting_for() if self.mode == "lockstep" else []

@@ -26,12 +26,6 @@ import yaml
 from ebus_sim.scenario import Scenario, workspace_dir
 
 NODES = ("plant", "bcu", "mcu", "vcu")
-NODE_MODULES = {
-    "plant": "ebus_plant.plant_node",
-    "bcu": "ebus_bcu.bcu_node",
-    "mcu": "ebus_mcu.mcu_node",
-    "vcu": "ebus_vcu.vcu_node",
-}
 STALL_TIMEOUT_S = 20.0
 
 
@@ -214,8 +208,8 @@ def run_in_process(
             show(plant.cycle * 0.01)
         wall = time.monotonic() - t0
         show(plant.cycle * 0.01, final=True)
-        if recorder is not None and hasattr(recorder, "wait_idle"):
-            recorder.wait_idle(executor)
+        if recorder is not None:
+            _drain_recorder(executor, recorder, plant.cycle + 1, mode)
         diags = {
             name: n.diagnostic_values()
             for name, n in nodes.items()
@@ -246,6 +240,26 @@ def record_command(out: Path, metadata: Mapping[str, str]) -> list[str]:
         "--metadata",
         str(meta),
     ]
+
+
+def _drain_recorder(executor, recorder, cycles: int, mode: str) -> None:
+    """Spin until the recorder holds every cycle's message on every cyclic topic (lockstep),
+    or, in realtime, until nothing arrived for a moment."""
+    from ebus_msgs_py.topics import TOPICS
+    from ebus_sim.recorder import drain
+
+    if mode != "lockstep":
+        drain(executor, recorder)
+        return
+    cyclic = [t.name for t in recorder.rows if TOPICS[t.name].rate_hz == 100]
+    deadline = time.monotonic() + STALL_TIMEOUT_S
+    while any(recorder.counts.get(name, 0) < cycles for name in cyclic):
+        if time.monotonic() > deadline:
+            missing = {
+                n: recorder.counts.get(n, 0) for n in cyclic if recorder.counts.get(n, 0) < cycles
+            }
+            raise GraphError(f"recording incomplete after the run ({cycles} cycles): {missing}")
+        executor.spin_once(timeout_sec=0.05)
 
 
 def write_params_file(path: Path, node: str, values: Mapping[str, Any]) -> None:
@@ -280,12 +294,14 @@ def run_processes(
                 cmd = [
                     sys.executable,
                     "-m",
-                    NODE_MODULES[node],
+                    "ebus_sim.node_launcher",
+                    node,
                     "--ros-args",
                     "--params-file",
                     str(pf),
                 ]
-                procs[node] = subprocess.Popen(cmd, env=run_env)
+                out = subprocess.PIPE if node == "plant" else None
+                procs[node] = subprocess.Popen(cmd, env=run_env, stdout=out, text=True)
             t0 = time.monotonic()
             plant = procs["plant"]
             while plant.poll() is None:
@@ -295,9 +311,9 @@ def run_processes(
                 if time.monotonic() - t0 > timeout_s:
                     raise GraphError(f"run did not end within {timeout_s:.0f} s")
                 time.sleep(0.05)  # supervising child processes, not synchronising messages
-            wall = time.monotonic() - t0
             if plant.returncode != 0:
                 raise GraphError(f"plant process exited with status {plant.returncode}")
+            timing = json.loads(plant.stdout.read().strip().splitlines()[-1])
         finally:
             for name, p in procs.items():
                 if p.poll() is None and name != "recorder":
@@ -309,7 +325,7 @@ def run_processes(
             if rec is not None and rec.poll() is None:
                 rec.send_signal(signal.SIGINT)
                 _wait(rec)
-    return GraphRun(float("nan"), wall, 0)
+    return GraphRun(timing["sim_s"], timing["wall_s"], timing["cycles"])
 
 
 def _wait(p: subprocess.Popen, timeout_s: float = 10.0) -> None:
