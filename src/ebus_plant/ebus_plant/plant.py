@@ -199,6 +199,7 @@ class _Consts:
     flow_k_sub: float  # sqrt(2 gamma / (gamma - 1) / (R T))
     p_crit: float
     exp_a: float  # 2 / gamma
+    inv_gamma: float
     exp_b: float  # (gamma + 1) / gamma
     dp_per_kg: float  # gamma R T / V
     area_in: float
@@ -275,6 +276,7 @@ def build_consts(p: PlantParams) -> _Consts:
         flow_k_sub=math.sqrt(2.0 * g / ((g - 1.0) * rt)),
         p_crit=(2.0 / (g + 1.0)) ** (g / (g - 1.0)),
         exp_a=2.0 / g,
+        inv_gamma=1.0 / g,
         exp_b=(g + 1.0) / g,
         dp_per_kg=g * rt / p.brake_chamber_volume_m3,
         area_in=cd * p.brake_valve_inflate_area_m2,
@@ -481,8 +483,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     p_crit = c.p_crit
     k_ch = c.flow_k_choked
     k_sub = c.flow_k_sub
-    ea = c.exp_a
-    eb = c.exp_b
+    ea = c.inv_gamma
     p_thr = c.p_thr
     kb = c.brake_gain
     pres = []
@@ -505,7 +506,8 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
                     if pr <= p_crit:
                         psi = k_ch
                     else:
-                        d = pr**ea - pr**eb
+                        q = pr**ea  # pr^(1/gamma): pr^(2/gamma) - pr^((gamma+1)/gamma)
+                        d = q * (q - pr)
                         psi = k_sub * sqrt(d) if d > 0.0 else 0.0
                     pc += ka * tgt * psi
                     if pc > tgt:
@@ -515,7 +517,8 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
                     if pr <= p_crit:
                         psi = k_ch
                     else:
-                        d = pr**ea - pr**eb
+                        q = pr**ea  # pr^(1/gamma): pr^(2/gamma) - pr^((gamma+1)/gamma)
+                        d = q * (q - pr)
                         psi = k_sub * sqrt(d) if d > 0.0 else 0.0
                     pc -= ka * pc * psi
                     if pc < tgt:
