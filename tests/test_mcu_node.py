@@ -173,11 +173,6 @@ def test_mcu_node_refuses_out_of_range_parameter(ros_context):
         McuNode(context=ros_context, parameter_overrides=[Parameter("efficiency", value=1.7)])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="EcuNode realtime: rx.receive is stamped with the ROS clock but rx.poll with the "
-    "monotonic time since node start, so a request timeout is never seen (reported to the lead)",
-)
 def test_mcu_node_realtime_ramps_out_when_requests_stop(ros_context, executor, spin):
     node = McuNode(context=ros_context, parameter_overrides=[Parameter("mode", value="realtime")])
     drv = rclpy.create_node("mcu_rt_harness", context=ros_context)
