@@ -242,6 +242,31 @@ def record_command(out: Path, metadata: Mapping[str, str]) -> list[str]:
     ]
 
 
+def lockstep_recorder(out: Path, metadata: Mapping[str, str], context) -> Any:
+    """The MCAP recorder of a lockstep run: CAN cycles logged at their cycle's simulated time.
+
+    CAN data carry no time stamp; in lockstep the k-th message on a CAN topic is its sender's
+    cycle k (lockstep.py), so its log time is k * CYCLE_NS exactly, whatever order the
+    executor delivers topics in. (Stamped topics are logged at their header stamp.)
+    """
+    from ebus_msgs_py.topics import CYCLE_NS
+    from ebus_sim.recorder import Recorder
+
+    class LockstepRecorder(Recorder):
+        def _callback(self, row):
+            if row.kind != "can":
+                return super()._callback(row)
+            write, name, k = self.writer.write, row.name, [0]
+
+            def on_can(data: bytes) -> None:
+                write(name, data, k[0] * CYCLE_NS)
+                k[0] += 1
+
+            return on_can
+
+    return LockstepRecorder(out, metadata=metadata, context=context)
+
+
 def _drain_recorder(executor, recorder, cycles: int, mode: str) -> None:
     """Spin until the recorder holds every cycle's message on every cyclic topic (lockstep),
     or, in realtime, until nothing arrived for a moment."""

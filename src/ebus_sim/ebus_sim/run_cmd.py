@@ -75,7 +75,7 @@ def run_scenario(
             False,
             res.series,
         )
-    from ebus_sim.graph import record_command, run_in_process, run_processes
+    from ebus_sim.graph import lockstep_recorder, record_command, run_in_process, run_processes
     from ebus_sim.metrics import compute_metrics, series_from_mcap
     from ebus_sim.recorder import Recorder
 
@@ -106,7 +106,11 @@ def run_scenario(
                 scenario,
                 strategy,
                 mode,
-                recorder_factory=lambda ctx: Recorder(out_path, metadata=metadata, context=ctx),
+                recorder_factory=lambda ctx: (
+                    lockstep_recorder(out_path, metadata, ctx)
+                    if mode == "lockstep"
+                    else Recorder(out_path, metadata=metadata, context=ctx)
+                ),
                 progress=progress,
                 domain_id=domain_id,
                 overrides=overrides,
