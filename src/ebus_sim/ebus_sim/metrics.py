@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from ebus_msgs_py.topics import WHEELS
+from ebus_msgs_py.topics import DRIVER_CHANNELS, WHEELS
 
 G_MPS2 = 9.81  # UN R13 uses g = 9.81 m/s^2
 KMH = 1.0 / 3.6  # m/s per km/h
@@ -381,7 +381,6 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
     odom_t: list[int] = []
     odom: list[tuple[float, float, float, float]] = []
     joints: dict[str, _Joint] = {t.name: _Joint() for t in wanted}
-    pedal_io: list[tuple[int, float, float]] = []
     abs_flags: list[tuple[int, tuple[bool, ...]]] = []
     can = matrix()
     status_id = can.frame("BCU_Status").frame_id
@@ -397,9 +396,6 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
                     msg.twist.twist.angular.z,
                 )
             )
-        elif m.topic == T.IO_PEDAL.name:
-            axes = [*msg.axes, 0.0, 0.0]
-            pedal_io.append((m.log_time_ns, float(axes[0]), float(axes[1])))
         elif m.topic == T.CAN_BCU.name:
             for fid, data in unpack_can_frames(bytes(msg.data)):
                 if fid == status_id:
@@ -459,12 +455,10 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
 
     pedal = power("pedal")
     steer = power("steer_rad")
-    if (pedal is None or steer is None) and pedal_io:
-        pt = (np.asarray([p[0] for p in pedal_io], dtype=np.int64) - t_ns[0]) / 1e9
-        if pedal is None:
-            pedal = np.interp(t, pt, [p[1] for p in pedal_io])
-        if steer is None:
-            steer = np.interp(t, pt, [p[2] for p in pedal_io])
+    driver = field_of(T.IO_PEDAL, "position", DRIVER_CHANNELS)
+    if driver is not None:
+        pedal = driver[:, 0] if pedal is None else pedal
+        steer = driver[:, 1] if steer is None else steer
     if pedal is None:
         raise McapFileError(
             f"{path}: no pedal recorded ({T.PLANT_POWERTRAIN.name} or {T.IO_PEDAL.name})"

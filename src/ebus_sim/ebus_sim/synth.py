@@ -22,6 +22,14 @@ from ebus_msgs_py.io import joint_state, ns_to_stamp
 from ebus_sim.mcap_io import McapWriter
 from ebus_sim.metrics import RunSeries
 
+_JOINT_NAMES = {
+    T.IO_BRAKE_PRESSURE.name: T.PRESSURE_CHANNELS,
+    T.IO_MOTOR.name: T.MOTOR_CHANNEL,
+    T.IO_MOTOR_TORQUE_CMD.name: T.MOTOR_CHANNEL,
+    T.IO_PEDAL.name: T.DRIVER_CHANNELS,
+    T.PLANT_POWERTRAIN.name: T.POWERTRAIN_FIELDS,
+}
+
 
 def sample_message(row: T.Topic, t_ns: int, i: int) -> Any:
     """A message of ``row``'s type, stamped ``t_ns``, with values that depend on ``i``."""
@@ -32,12 +40,13 @@ def sample_message(row: T.Topic, t_ns: int, i: int) -> Any:
     elif kind == "std_msgs/msg/UInt8MultiArray":
         msg.data = bytes((i + k) % 256 for k in range(16 * (1 + i % 3)))
     elif kind == "sensor_msgs/msg/JointState":
+        names = _JOINT_NAMES.get(row.name, T.WHEELS)
         msg = joint_state(
             t_ns,
-            T.WHEELS,
-            position=[i + 0.25 * k for k in range(4)],
-            velocity=[-i - 0.5 * k for k in range(4)],
-            effort=[1e3 * i + k for k in range(4)],
+            names,
+            position=[i + 0.25 * k for k in range(len(names))],
+            velocity=[-i - 0.5 * k for k in range(len(names))],
+            effort=[1e3 * i + k for k in range(len(names))],
         )
     elif kind == "sensor_msgs/msg/Imu":
         msg.header.stamp = ns_to_stamp(t_ns)

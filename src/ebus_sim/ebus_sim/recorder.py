@@ -1,0 +1,269 @@
+"""The MCAP recorder: a node that writes every topic of the table (or a subset) to a file.
+
+In process, the graph runner adds a `Recorder` to its executor next to the ECU nodes; from the
+shell, ``ebus record --out F.mcap [--topics ...]`` records a live graph started elsewhere until
+SIGINT or SIGTERM and then closes the file properly.
+
+Log time of each message: its header stamp (simulated time) when its type starts with a Header
+or a Time (every /io, /plant, /clock and /diagnostics type); otherwise (CAN topics) the runner's
+``time_source`` if given, else the latest /clock, else the receive wall time.
+Zero loss: reliable subscriptions with the table's QoS and a history of at least
+`MIN_DEPTH` messages per topic, and on stop the executor is drained before the file is closed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+from ebus_msgs_py import topics as T
+from ebus_sim.mcap_io import McapFileError, McapWriter, header_stamp_ns
+
+MIN_DEPTH = 1000  # per-topic history of a recording subscription
+_STAMPED_FIRST_FIELDS = ("std_msgs/Header", "builtin_interfaces/Time")
+
+
+def recording_qos(row: T.Topic) -> QoSProfile:
+    """The table's QoS for ``row`` with a history deep enough not to drop while writing."""
+    q = row.qos_profile
+    return QoSProfile(
+        history=q.history,
+        depth=max(q.depth, MIN_DEPTH),
+        reliability=q.reliability,
+        durability=q.durability,
+    )
+
+
+def is_stamped(row: T.Topic) -> bool:
+    """True if the type's first field is a Header or a Time (readable from the CDR bytes)."""
+    first = next(iter(row.msg_class.get_fields_and_field_types().values()))
+    return first in _STAMPED_FIRST_FIELDS
+
+
+def resolve_topics(names: Iterable[str | T.Topic] | None) -> tuple[T.Topic, ...]:
+    """Table rows for ``names`` (absolute or relative names, or rows); all rows for None."""
+    if names is None:
+        return T.TOPIC_TABLE
+    rows = []
+    for n in names:
+        if isinstance(n, T.Topic):
+            rows.append(n)
+            continue
+        name = n if n.startswith("/") else "/" + n
+        if name not in T.TOPICS:
+            known = ", ".join(t.name for t in T.TOPIC_TABLE)
+            raise ValueError(f"unknown topic {n!r}; the topic table has: {known}")
+        rows.append(T.TOPICS[name])
+    return tuple(dict.fromkeys(rows))
+
+
+class Recorder(Node):
+    """Subscribes raw (CDR bytes) to ``topics`` and writes every message to an MCAP file.
+
+    ``out``: a path (the recorder owns the file and writes the ``ebus`` metadata record from
+    ``metadata``: keys scenario, strategy, parameters, version) or an open `McapWriter`
+    (the caller owns it and its metadata). ``time_source()``: simulated time in ns for messages
+    without a stamp (the in-process runner passes its clock). Call `close` (or destroy_node)
+    when done; ``counts`` holds the messages written per topic.
+    """
+
+    def __init__(
+        self,
+        out: str | Path | McapWriter,
+        topics: Iterable[str | T.Topic] | None = None,
+        *,
+        metadata: Mapping[str, Any] | None = None,
+        time_source: Callable[[], int] | None = None,
+        node_name: str = "ebus_recorder",
+        **node_kwargs: Any,
+    ) -> None:
+        super().__init__(node_name, **node_kwargs)
+        self.rows = resolve_topics(topics)
+        if isinstance(out, McapWriter):
+            self.writer, self._owns_writer = out, False
+        else:
+            self.writer, self._owns_writer = McapWriter(out), True
+            self.writer.add_ebus_metadata(**dict(metadata or {}))
+        self._time_source = time_source
+        self._clock_ns: int | None = None
+        self.writer.add_table_topics(self.rows)
+        self._subs = []
+        for row in self.rows:
+            self._subs.append(
+                self.create_subscription(
+                    row.msg_class,
+                    row.relative,
+                    self._callback(row),
+                    recording_qos(row),
+                    raw=True,
+                )
+            )
+        if T.CLOCK not in self.rows:  # still follow sim time for unstamped topics
+            self._subs.append(
+                self.create_subscription(
+                    T.CLOCK.msg_class,
+                    T.CLOCK.relative,
+                    self._on_clock,
+                    T.CLOCK.qos_profile,
+                    raw=True,
+                )
+            )
+
+    def _on_clock(self, data: bytes) -> None:
+        self._clock_ns = header_stamp_ns(data)
+
+    def _callback(self, row: T.Topic) -> Callable[[bytes], None]:
+        write = self.writer.write
+        name = row.name
+        if row == T.CLOCK:
+
+            def on_clock(data: bytes) -> None:
+                self._clock_ns = t = header_stamp_ns(data)
+                write(name, data, t)
+
+            return on_clock
+        if is_stamped(row):
+            return lambda data: write(name, data, header_stamp_ns(data))
+
+        def on_unstamped(data: bytes) -> None:
+            write(name, data, self.now_ns())
+
+        return on_unstamped
+
+    def now_ns(self) -> int:
+        """Simulated time for an unstamped message (see the module docstring)."""
+        if self._time_source is not None:
+            return int(self._time_source())
+        if self._clock_ns is not None:
+            return self._clock_ns
+        return time.time_ns()
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return dict(self.writer.counts)
+
+    @property
+    def total(self) -> int:
+        return sum(self.writer.counts.values())
+
+    def close(self) -> None:
+        """Stop writing and finish the file (summary, footer) if the recorder owns it."""
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self._subs = []
+        if self._owns_writer:
+            self.writer.close()
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def drain(executor: Any, recorder: Recorder, quiet_s: float = 0.3, max_s: float = 10.0) -> None:
+    """Spin until no message arrived for ``quiet_s`` (what DDS holds is written before close)."""
+    deadline = time.monotonic() + max_s
+    last, quiet_since = recorder.total, time.monotonic()
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if recorder.total != last:
+            last, quiet_since = recorder.total, time.monotonic()
+        elif time.monotonic() - quiet_since >= quiet_s:
+            return
+
+
+# --------------------------------------------------------------------------------------------
+# ebus record
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``ebus record`` on an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "record",
+        help="record a live graph to MCAP until SIGINT/SIGTERM",
+        description="Record the topics of the topic table published by a graph started "
+        "elsewhere to an MCAP file (ROS 2 profile), until SIGINT or SIGTERM.",
+    )
+    p.add_argument("--out", required=True, type=Path, help="MCAP file to write")
+    p.add_argument(
+        "--topics", nargs="+", metavar="TOPIC", help="subset of the topic table (default: all)"
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of wall time")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(func=run_record)
+    return p
+
+
+def run_record(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rows = resolve_topics(args.topics)
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise McapFileError(f"{out}: exists (use --force to overwrite)")
+    if args.duration is not None and args.duration <= 0:
+        raise ValueError(f"--duration {args.duration}: must be > 0")
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop["flag"] = True
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    recorder = None
+    counts: dict[str, int] = {}
+    # EventsExecutor: ~5x the message rate of SingleThreadedExecutor here (spin_once in this
+    # thread only; its spin() in a second thread hangs at shutdown).
+    executor = EventsExecutor()
+    try:
+        recorder = Recorder(out, rows)
+        executor.add_node(recorder)
+        print(
+            f"ebus record: recording {len(rows)} topics to {out}; Ctrl-C to stop",
+            file=sys.stderr,
+            flush=True,
+        )
+        end = time.monotonic() + args.duration if args.duration else None
+        while not stop["flag"] and (end is None or time.monotonic() < end):
+            executor.spin_once(timeout_sec=0.1)
+        drain(executor, recorder)
+    finally:
+        if recorder is not None:
+            counts = recorder.counts
+            executor.remove_node(recorder)
+            recorder.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    total = sum(counts.values())
+    print(f"ebus record: wrote {total} messages to {out}", file=sys.stderr)
+    for name, n in counts.items():
+        print(f"  {name:24s} {n}", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Standalone entry (``python -m ebus_sim.recorder --out F.mcap``), same as ``ebus record``."""
+    parser = argparse.ArgumentParser(prog="ebus")
+    sub = parser.add_subparsers(dest="command")
+    add_parser(sub)
+    args = parser.parse_args(["record", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return args.func(args)
+    except (McapFileError, ValueError, OSError) as exc:
+        print(f"ebus record: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

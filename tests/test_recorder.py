@@ -1,0 +1,226 @@
+"""The recorder loses nothing, stamps with simulated time, and leaves a readable file on SIGTERM
+(complete) and on SIGKILL (up to the last complete chunk)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.duration import Duration
+
+from ebus_msgs_py import topics as T
+from ebus_sim.mcap_io import ebus_metadata, read_messages, read_report
+from ebus_sim.recorder import Recorder
+from ebus_sim.synth import sample_message
+
+ROWS = (T.CLOCK, T.PLANT_WHEELS, T.PLANT_ODOM, T.IO_IMU, T.CAN_BCU, T.CAN_MCU)
+DT_NS = 10_000_000
+
+
+def t_of(i: int) -> int:
+    return 1_000_000_000 + i * DT_NS
+
+
+def make_publishers(node, rows):
+    return {
+        row.name: node.create_publisher(row.msg_class, row.relative, row.qos_profile)
+        for row in rows
+    }
+
+
+def test_in_process_recorder_loses_nothing(ros_context, executor, spin, tmp_path):
+    from rclpy.node import Node
+
+    n = 600
+    out = tmp_path / "rec.mcap"
+    talker = Node("talker", context=ros_context)
+    rec = Recorder(
+        out,
+        ROWS,
+        metadata={"scenario": "name: t\n", "strategy": "proposed", "parameters": {"k": 1}},
+        context=ros_context,
+    )
+    executor.add_node(talker)
+    executor.add_node(rec)
+    pubs = make_publishers(talker, ROWS)
+    assert spin(executor, lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 10)
+    for i in range(n):
+        for row in ROWS:
+            pubs[row.name].publish(sample_message(row, t_of(i), i))
+        executor.spin_once(timeout_sec=0)
+    assert spin(executor, lambda: rec.total == n * len(ROWS), 30), rec.counts
+    rec.close()
+
+    msgs, report = read_messages(out)
+    assert report.complete
+    assert {name: len(ms) for name, ms in msgs.items()} == {row.name: n for row in ROWS}
+    # stamped topics: log time = header stamp; content decoded intact and in order
+    assert [m.log_time_ns for m in msgs[T.PLANT_WHEELS.name]] == [t_of(i) for i in range(n)]
+    assert [list(m.decoded.velocity) for m in msgs[T.PLANT_WHEELS.name]] == [
+        list(sample_message(T.PLANT_WHEELS, t_of(i), i).velocity) for i in range(n)
+    ]
+    assert [bytes(m.decoded.data) for m in msgs[T.CAN_BCU.name]] == [
+        bytes(sample_message(T.CAN_BCU, t_of(i), i).data) for i in range(n)
+    ]
+    # unstamped (CAN) topics: log time = the latest /clock, a simulated time of this run
+    can_times = [m.log_time_ns for m in msgs[T.CAN_BCU.name]]
+    assert can_times == sorted(can_times)
+    assert t_of(0) <= can_times[0] and can_times[-1] <= t_of(n - 1)
+    meta = ebus_metadata(report)
+    assert meta["strategy"] == "proposed" and meta["parameters"] == {"k": 1}
+
+
+def test_time_source_stamps_unstamped_topics(ros_context, executor, spin, tmp_path):
+    from rclpy.node import Node
+
+    now = {"t": 0}
+    out = tmp_path / "ts.mcap"
+    talker = Node("talker", context=ros_context)
+    rec = Recorder(out, [T.CAN_VCU], time_source=lambda: now["t"], context=ros_context)
+    executor.add_node(talker)
+    executor.add_node(rec)
+    pub = make_publishers(talker, [T.CAN_VCU])[T.CAN_VCU.name]
+    assert spin(executor, lambda: pub.get_subscription_count() > 0, 10)
+    for i in range(5):
+        now["t"] = t_of(i)
+        pub.publish(sample_message(T.CAN_VCU, t_of(i), i))
+        assert spin(executor, lambda i=i: rec.total == i + 1, 10)
+    rec.close()
+    msgs, _ = read_messages(out)
+    assert [m.log_time_ns for m in msgs[T.CAN_VCU.name]] == [t_of(i) for i in range(5)]
+
+
+# ---------------------------------------------------------------------------------------------
+# ebus record as a separate process
+
+
+def start_recorder(out: Path, rows) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "ebus_sim.recorder", "--out", str(out), "--topics"]
+    cmd += [r.name for r in rows]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def publish_acked(pubs, rows, start: int, count: int) -> None:
+    """Publish ``count`` cycles on every row; return once the recorder acknowledged them all."""
+    for i in range(start, start + count):
+        for row in rows:
+            pubs[row.name].publish(sample_message(row, t_of(i), i))
+    for p in pubs.values():
+        assert p.wait_for_all_acked(Duration(seconds=20))
+
+
+CLI_ROWS = (T.PLANT_WHEELS, T.PLANT_ODOM, T.CAN_BCU)
+# A reliable KEEP_LAST writer keeps only `depth` unacknowledged samples (with Fast DDS data
+# sharing the reader reads from that history), so a burst longer than the publisher's depth can
+# lose samples whatever the reader's depth: publish at most half that before waiting for acks.
+# (/clock, depth 10, is left out here only because acks are slow to wait for in small batches.)
+BATCH = min(r.qos_profile.depth for r in CLI_ROWS) // 2
+
+
+@pytest.fixture
+def talker(ros_context, executor):
+    from rclpy.node import Node
+
+    node = Node("talker", context=ros_context)
+    executor.add_node(node)
+    return node
+
+
+def wait_matched(executor, spin, pubs, proc) -> None:
+    ok = spin(
+        executor,
+        lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
+        or proc.poll() is not None,
+        30,
+    )
+    assert ok and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else ""
+
+
+def test_record_cli_sigterm_closes_the_file_with_every_message(executor, spin, talker, tmp_path):
+    n = 1000
+    out = tmp_path / "cli.mcap"
+    proc = start_recorder(out, CLI_ROWS)
+    try:
+        pubs = make_publishers(talker, CLI_ROWS)
+        wait_matched(executor, spin, pubs, proc)
+        for start in range(0, n, BATCH):
+            publish_acked(pubs, CLI_ROWS, start, BATCH)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err
+    msgs, rep = read_messages(out)
+    assert rep.complete
+    assert rep.counts == {row.name: n for row in CLI_ROWS}
+    wheels = [m.log_time_ns for m in msgs[T.PLANT_WHEELS.name]]
+    assert wheels == [t_of(i) for i in range(n)]
+
+
+def test_record_cli_sigkill_leaves_the_complete_chunks_readable(executor, spin, talker, tmp_path):
+    n = 2000
+    out = tmp_path / "killed.mcap"
+    proc = start_recorder(out, CLI_ROWS)
+    try:
+        pubs = make_publishers(talker, CLI_ROWS)
+        wait_matched(executor, spin, pubs, proc)
+        for start in range(0, n, BATCH):
+            publish_acked(pubs, CLI_ROWS, start, BATCH)
+        # the recorder writes chunks as they fill: wait until a good part is on disk, then kill
+        deadline = time.monotonic() + 30
+        while read_report(out).messages < n and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        on_disk = read_report(out).messages
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert on_disk > 0
+    msgs, rep = read_messages(out)
+    assert rep.truncated  # no footer: the process never closed the file
+    assert on_disk <= rep.messages <= n * len(CLI_ROWS)
+    for row in CLI_ROWS:  # each topic is a prefix of what was published, intact
+        got = msgs[row.name]
+        assert got
+        if row == T.CAN_BCU:  # unstamped: log time is the latest /clock seen, compare content
+            assert [bytes(m.decoded.data) for m in got] == [
+                bytes(sample_message(row, t_of(i), i).data) for i in range(len(got))
+            ]
+        else:
+            assert [m.log_time_ns for m in got] == [t_of(i) for i in range(len(got))]
+    assert [list(m.decoded.velocity) for m in msgs[T.PLANT_WHEELS.name]] == [
+        list(sample_message(T.PLANT_WHEELS, t_of(i), i).velocity)
+        for i in range(len(msgs[T.PLANT_WHEELS.name]))
+    ]
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ebus_sim.recorder", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+
+
+def test_record_cli_refuses_bad_input_by_name(tmp_path):
+    res = run_cli("--out", str(tmp_path / "x.mcap"), "--topics", "/no/such_topic")
+    assert res.returncode == 2
+    assert "/no/such_topic" in res.stderr and "Traceback" not in res.stderr
+    existing = tmp_path / "there.mcap"
+    existing.write_bytes(b"keep me")
+    res = run_cli("--out", str(existing), "--duration", "1")
+    assert res.returncode == 2 and "exists" in res.stderr and "Traceback" not in res.stderr
+    assert existing.read_bytes() == b"keep me"
+    res = run_cli("--out", str(tmp_path / "missing_dir" / "x.mcap"), "--duration", "1")
+    assert res.returncode == 2 and "cannot write" in res.stderr and "Traceback" not in res.stderr
