@@ -321,3 +321,20 @@ def test_bad_inputs_raise_instead_of_poisoning_the_state(
     s = initial_state(laden, 10.0, 0.5)
     with pytest.raises(ValueError, match=r"valve_cmd|non-finite"):
         step(s, u, laden, road_from_spec({"surface": "dry_asphalt"}), DT)
+
+
+def test_steady_cornering_understeers_mildly(laden: PlantParams) -> None:
+    """Constant steer at constant speed: a mildly understeering bus (twin rear tyres)."""
+    road = road_from_spec({"surface": "dry_asphalt"})
+    s = initial_state(laden, 10.0, 0.7)
+    delta = 0.05
+    for _ in range(8000):
+        u = PlantInputs((1, 1, 1, 1), 150.0 if s.vx_mps < 10.0 else 0.0, 0.0, delta)
+        s = step(s, u, laden, road, DT)
+    assert s.steer_rad == pytest.approx(delta)
+    # steady state: lateral acceleration = v * yaw rate (no side-slip drift)
+    assert s.accel_y_mps2 == pytest.approx(s.vx_mps * s.yaw_rate_rps, rel=0.02)
+    kinematic = s.vx_mps * delta / laden.vehicle_wheelbase_m
+    assert 0.8 * kinematic < s.yaw_rate_rps < kinematic
+    k_us = (delta - laden.vehicle_wheelbase_m * s.yaw_rate_rps / s.vx_mps) / s.accel_y_mps2
+    assert math.radians(0.05) < k_us < math.radians(1.0)  # per m/s^2

@@ -20,7 +20,8 @@ plant:
       front_inertia_kg_m2: 12.0            # assumed: tyre + rim + disc + hub, one front wheel
       rear_inertia_kg_m2: 22.0             # assumed: twin tyres + rims + disc + hub, one side
     tyre:
-      lateral_slip_scale: 0.25             # assumed: cornering coefficient ~7.7 /rad on dry asphalt (truck tyres 6-9 /rad)
+      lateral_slip_scale_front: 0.25       # assumed: cornering coefficient 0.25 * c1 c2 = 7.7 /rad on dry asphalt (truck tyres 6-9 /rad)
+      lateral_slip_scale_rear: 0.35        # assumed: twin tyres carry half the load each: higher coefficient, the bus understeers (~0.2 deg per m/s^2)
       relaxation_length_m: 0.3             # assumed: truck tyre longitudinal relaxation 0.2-0.5 m
       min_slip_speed_mps: 0.3              # assumed: slip denominator floor (standstill regularisation)
       relaxation_fade_speed_mps: 1.0       # assumed: the lag fades out towards standstill (a stopped tyre stores no slip)

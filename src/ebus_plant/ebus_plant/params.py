@@ -60,7 +60,12 @@ class PlantParams:
     wheel_radius_m: float = _p(0.2, 1.0, "tyre rolling radius r")
     wheel_front_inertia_kg_m2: float = _p(0.1, 200.0, "front wheel spin inertia (tyre, rim, disc)")
     wheel_rear_inertia_kg_m2: float = _p(0.1, 200.0, "rear (twin) wheel spin inertia")
-    tyre_lateral_slip_scale: float = _p(0.01, 2.0, "lateral slip = scale * tan(slip angle) [-]")
+    tyre_lateral_slip_scale_front: float = _p(
+        0.01, 1.0, "front lateral slip = scale * tan(slip angle), rolling [-]"
+    )
+    tyre_lateral_slip_scale_rear: float = _p(
+        0.01, 1.0, "rear (twin) lateral slip = scale * tan(slip angle), rolling [-]"
+    )
     tyre_relaxation_length_m: float = _p(0.0, 2.0, "longitudinal relaxation length", lo_ok=True)
     tyre_relaxation_fade_speed_mps: float = _p(
         0.01, 10.0, "below this speed the relaxation lag fades out"

@@ -13,7 +13,7 @@ Models (DESIGN section 4):
   friction brake is an implicit Coulomb friction (a stopped wheel with the brake on stays at 0);
 - tyre: slip lambda = (v_x - omega r) / max(|v_x|, |omega r|, v_eps) (positive in braking; equals
   DESIGN's definition in braking and stays bounded in drive and at standstill), lateral slip
-  s_y = k * v_y / max(|v_x|, v_eps) with k = k_y + (1 - k_y) |lambda| (k_y sets the cornering
+  s_y = k * v_y / max(|v_x|, v_eps) with k = k_y + (1 - k_y) |lambda| (k_y, per axle, sets the cornering
   stiffness of the rolling tyre; k -> 1 at lock so a sliding tyre's force opposes its sliding
   velocity, as in Kiencke-Nielsen's unscaled form); combined slip by the Burckhardt / Kiencke-Nielsen resultant
   slip s = hypot(lambda, s_y): |F| = mu(s) F_z shared in proportion lambda : s_y (a friction
@@ -230,7 +230,7 @@ class _Consts:
     k_lat_r: float
     r: float
     veps: float
-    ky: float
+    ky: Quad  # lateral slip scale per wheel
     sigma: float
     vfade: float
     m: float
@@ -307,7 +307,12 @@ def build_consts(p: PlantParams) -> _Consts:
         k_lat_r=m * hcg * a / big_l / p.vehicle_track_rear_m,
         r=p.wheel_radius_m,
         veps=p.tyre_min_slip_speed_mps,
-        ky=p.tyre_lateral_slip_scale,
+        ky=(
+            p.tyre_lateral_slip_scale_front,
+            p.tyre_lateral_slip_scale_front,
+            p.tyre_lateral_slip_scale_rear,
+            p.tyre_lateral_slip_scale_rear,
+        ),
         sigma=p.tyre_relaxation_length_m,
         vfade=p.tyre_relaxation_fade_speed_mps,
         m=m,
@@ -614,7 +619,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     sd_ = math.sin(steer)
     r = c.r
     veps = c.veps
-    ky = c.ky
+    kyw = c.ky
     sigma = c.sigma
     vfade = c.vfade
     wx = c.wheel_x
@@ -642,7 +647,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     relax_a = []
     dens = []
     vlong = []
-    for i, xi, yi, wi, lri, fzi in zip(_WHEEL_INDEX, wx, wy, om, lam_r, fz, strict=True):
+    for i, xi, yi, wi, lri, fzi, ky in zip(_WHEEL_INDEX, wx, wy, om, lam_r, fz, kyw, strict=True):
         vxi = vx - yr * yi
         vyi = vy + yr * xi
         if i < 2:
