@@ -20,8 +20,11 @@ Definitions (all times from the recording's simulated clock):
 - epsilon: adhesion utilisation z_al / k, with k the road's peak friction under the wheels
   (mean of the per-wheel peak mu between the 45 and 15 km/h crossings; on a uniform road it is
   the surface's peak mu; on split mu it is the mean of the two sides).
-- regen_energy_j: energy into the battery at its terminals over the run, sign kept: positive =
-  charged; negative = the motor drove more than it recovered.
+- regen_energy_j: net energy into the battery at its terminals over the run, sign kept:
+  positive = charged; negative = the motor drove more than it recovered. From a recording: the
+  integral of -battery_power_w of /plant/powertrain (wire convention V * I, positive =
+  discharging) at the recorded rate, or -delta of a ``battery_terminal_energy_j`` channel if
+  the recording has one.
 - max_slip: per wheel, max slip while v_x > ``slip_min_speed_mps`` (near standstill slip is
   meaningless and every ABS lets the wheels stop).
 - slip_rms: RMS of (slip - lambda*) over the wheel-samples where that wheel's ABS is active
@@ -471,6 +474,19 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
         k = np.searchsorted(ft, t, side="right") - 1
         abs_active = np.where(k[:, None] >= 0, fl[np.clip(k, 0, None)], False)
 
+    # On the wire battery_power_w is V * I, positive = discharging (the plant's convention);
+    # RunSeries counts into the battery. The plant's regen_energy_j is the charged part only, so
+    # the net energy in comes from a net terminal-energy channel if recorded, else from power.
+    wire_power = power("battery_power_w")
+    battery_in = None if wire_power is None else -wire_power
+    terminal = power("battery_terminal_energy_j")
+    if terminal is not None:
+        energy_in = -(terminal - terminal[0])
+    elif battery_in is not None:
+        steps = 0.5 * (battery_in[1:] + battery_in[:-1]) * np.diff(t)
+        energy_in = np.concatenate([[0.0], np.cumsum(steps)])
+    else:
+        energy_in = None
     mu = [power(f"mu_peak_{w}") for w in WHEELS]
     mu_peak = np.stack(mu, axis=1) if all(m is not None for m in mu) else None
     soc = power("battery_soc")
@@ -493,8 +509,8 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
         motor_brake_torque_nm=wheels(T.PLANT_BRAKES, "effort"),
         chamber_pressure_pa=wheels(T.PLANT_BRAKES, "position"),
         motor_torque_nm=power("motor_torque_nm"),
-        battery_power_w=power("battery_power_w"),
-        regen_energy_j=power("regen_energy_j"),
+        battery_power_w=battery_in,
+        regen_energy_j=energy_in,
         soc=soc,
         abs_active=abs_active,
         mu_peak=mu_peak,

@@ -5,8 +5,11 @@ shell, ``ebus record --out F.mcap [--topics ...]`` records a live graph started 
 SIGINT or SIGTERM and then closes the file properly.
 
 Log time of each message: its header stamp (simulated time) when its type starts with a Header
-or a Time (every /io, /plant, /clock and /diagnostics type); otherwise (CAN topics) the runner's
-``time_source`` if given, else the latest /clock, else the receive wall time.
+or a Time (every /io, /plant, /clock and /diagnostics type). CAN topics carry no stamp: with
+``lockstep=True`` the k-th message on a CAN topic is its sender's cycle k (lockstep.py) and is
+logged at k * CYCLE_NS exactly (the recorder must be running before the first cycle); otherwise
+at the runner's ``time_source()`` if given, else the latest /clock (up to a cycle late: topics
+are not ordered with each other), else the receive wall time.
 Zero loss: reliable subscriptions with the table's QoS and a history of at least
 `MIN_DEPTH` messages per topic, and on stop the executor is drained before the file is closed.
 """
@@ -14,6 +17,7 @@ Zero loss: reliable subscriptions with the table's QoS and a history of at least
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import time
@@ -82,6 +86,7 @@ class Recorder(Node):
         *,
         metadata: Mapping[str, Any] | None = None,
         time_source: Callable[[], int] | None = None,
+        lockstep: bool = False,
         node_name: str = "ebus_recorder",
         **node_kwargs: Any,
     ) -> None:
@@ -93,6 +98,7 @@ class Recorder(Node):
             self.writer, self._owns_writer = McapWriter(out), True
             self.writer.add_ebus_metadata(**dict(metadata or {}))
         self._time_source = time_source
+        self._lockstep = lockstep
         self._clock_ns: int | None = None
         self.writer.add_table_topics(self.rows)
         self._subs = []
@@ -132,6 +138,14 @@ class Recorder(Node):
             return on_clock
         if is_stamped(row):
             return lambda data: write(name, data, header_stamp_ns(data))
+        if self._lockstep and row.kind == "can":
+            cycle = [0]
+
+            def on_can_cycle(data: bytes) -> None:
+                write(name, data, cycle[0] * T.CYCLE_NS)
+                cycle[0] += 1
+
+            return on_can_cycle
 
         def on_unstamped(data: bytes) -> None:
             write(name, data, self.now_ns())
@@ -197,6 +211,17 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of wall time")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.add_argument(
+        "--metadata",
+        type=Path,
+        metavar="FILE.json",
+        help="JSON object for the ebus metadata record (scenario, strategy, parameters, version)",
+    )
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="lockstep graph: log CAN message k at k * 10 ms (start before the run)",
+    )
     p.set_defaults(func=run_record)
     return p
 
@@ -212,6 +237,7 @@ def run_record(args: argparse.Namespace) -> int:
         raise McapFileError(f"{out}: exists (use --force to overwrite)")
     if args.duration is not None and args.duration <= 0:
         raise ValueError(f"--duration {args.duration}: must be > 0")
+    metadata = _read_metadata(args.metadata) if args.metadata else None
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: Any) -> None:
@@ -225,7 +251,7 @@ def run_record(args: argparse.Namespace) -> int:
     # thread only; its spin() in a second thread hangs at shutdown).
     executor = EventsExecutor()
     try:
-        recorder = Recorder(out, rows)
+        recorder = Recorder(out, rows, metadata=metadata, lockstep=args.lockstep)
         executor.add_node(recorder)
         print(
             f"ebus record: recording {len(rows)} topics to {out}; Ctrl-C to stop",
@@ -250,6 +276,19 @@ def run_record(args: argparse.Namespace) -> int:
     for name, n in counts.items():
         print(f"  {name:24s} {n}", file=sys.stderr)
     return 0
+
+
+def _read_metadata(path: Path) -> dict[str, Any]:
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise McapFileError(f"--metadata {path}: no such file") from None
+    except json.JSONDecodeError as exc:
+        raise McapFileError(f"--metadata {path}: not JSON ({exc})") from None
+    keys = {"scenario", "strategy", "parameters", "version"}
+    if not isinstance(doc, dict) or not set(doc) <= keys:
+        raise McapFileError(f"--metadata {path}: expected a JSON object with keys {sorted(keys)}")
+    return doc
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -232,7 +232,7 @@ def write_run_mcap(
             )
             values = {
                 "motor_torque_nm": _at(run.motor_torque_nm, k),
-                "battery_power_w": _at(run.battery_power_w, k),
+                "battery_power_w": -_at(run.battery_power_w, k),  # wire: + = discharging
                 "regen_energy_j": _at(run.regen_energy_j, k),
                 "battery_soc": _at(run.soc, k),
                 "pedal": _at(run.pedal, k),
