@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -241,3 +242,82 @@ def test_cli_bad_interface_is_a_user_error():
     )
     assert cp.returncode == 2
     assert "cannot open CAN bus no_such_iface:x" in cp.stderr
+
+
+def test_cli_bridge_process_on_udp_multicast(ros_context, executor, spin):
+    """The real command in its own process: ROS topics here <-> a udp_multicast bench bus here."""
+    import signal
+
+    pytest.importorskip("msgpack", reason="python-can's udp_multicast needs msgpack")
+    group, port = f"239.74.164.{10 + os.getpid() % 200}", 45113 + os.getpid() % 2000
+    bench = can.Bus(interface="udp_multicast", channel=group, port=port)
+    proc = subprocess.Popen(
+        [
+            *EBUS,
+            "can-bridge",
+            "--interface",
+            "udp_multicast",
+            "--channel",
+            group,
+            "--bus-option",
+            f"port={port}",
+            "--bus-nodes",
+            "MCU",
+            "--duration",
+            "60",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        drv = rclpy.create_node("bridge_cli_harness", context=ros_context)
+        executor.add_node(drv)
+        pub = drv.create_publisher(CAN_BCU.msg_class, CAN_BCU.relative, CAN_BCU.qos_profile)
+        got: list[bytes] = []
+        drv.create_subscription(
+            CAN_MCU.msg_class,
+            CAN_MCU.relative,
+            lambda m: got.append(bytes(m.data)),
+            CAN_MCU.qos_profile,
+        )
+        bcu_tx, mcu_tx = CanTransmitter("BCU"), CanTransmitter("MCU")
+        req_id = CAN.frame("BCU_MotorTorqueRequest").frame_id
+        seen: list[bytes] = []
+        n = [0]
+
+        def bcu_cycle_reaches_bench() -> bool:  # keep publishing until discovery is done
+            msg = pub.msg_type()
+            msg.data = bcu_cycle(bcu_tx, n[0])
+            pub.publish(msg)
+            n[0] += 1
+            while (m := bench.recv(timeout=0.0)) is not None:
+                if m.arbitration_id == req_id:
+                    seen.append(bytes(m.data))
+            return bool(seen)
+
+        assert spin(executor, bcu_cycle_reaches_bench, 30.0), "no BCU frame reached the bus"
+        assert CAN.checker("BCU_MotorTorqueRequest").check(seen[0], 0).valid
+
+        def mcu_frame_reaches_ros() -> bool:
+            for frame_id, d, _ in mcu_frames(mcu_tx, n[0]):
+                bench.send(can.Message(arbitration_id=frame_id, data=d, is_extended_id=False))
+            n[0] += 1
+            return bool(got)
+
+        assert spin(executor, mcu_frame_reaches_ros, 30.0), "no MCU frame reached ROS"
+        rx = CanReceiver("BCU")
+        rx.receive(got[0], 0)
+        assert rx["MCU_Status"].valid
+        assert rx["MCU_Status"].values["MotorSpeed"] == MCU_STATUS["MotorSpeed"]
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        bench.shutdown()
+    assert proc.returncode == 0, err
+    counts = {k: int(v) for k, v in re.findall(r"(\w+) (\d+)", err)}
+    assert counts["to_bus"] >= 1
+    assert counts["to_ros"] >= 1
+    # udp_multicast hands the bridge its own BCU frames back: dropped, never published
+    assert counts["conflicts"] <= counts["to_bus"]
+    assert "BCU:ros" in err
+    assert "MCU:bus" in err

@@ -165,13 +165,35 @@ def make_bridge_node(bus, core: BridgeCore, poll_period_s: float = 0.001, **node
     return CanBridgeNode()
 
 
-def open_bus(interface: str, channel: str, bitrate: int | None = None):
+def parse_bus_options(items: Iterable[str]) -> dict[str, object]:
+    """``KEY=VALUE`` strings -> python-can bus keyword arguments (ints, floats, true/false)."""
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise ValueError(f"--bus-option {item!r}: expected KEY=VALUE")
+        value: object = text
+        if text.lower() in ("true", "false"):
+            value = text.lower() == "true"
+        else:
+            for conv in (int, float):
+                try:
+                    value = conv(text)
+                    break
+                except ValueError:
+                    continue
+        out[key] = value
+    return out
+
+
+def open_bus(interface: str, channel: str, bitrate: int | None = None, options: dict | None = None):
     """A python-can bus that does not hand back its own frames; ValueError on failure."""
     import can
 
     kwargs = {"interface": interface, "channel": channel, "receive_own_messages": False}
     if bitrate is not None:
         kwargs["bitrate"] = bitrate
+    kwargs |= options or {}
     try:
         return can.Bus(**kwargs)
     except (can.CanError, ImportError, OSError, ValueError, TypeError) as exc:
@@ -185,7 +207,7 @@ def _cmd(args: argparse.Namespace) -> int:
     if not args.poll_ms > 0:
         raise ValueError(f"--poll-ms must be > 0, got {args.poll_ms}")
     core = BridgeCore(args.bus_nodes)
-    bus = open_bus(args.interface, args.channel, args.bitrate)
+    bus = open_bus(args.interface, args.channel, args.bitrate, parse_bus_options(args.bus_option))
     rclpy.init()
     node = None
     try:
@@ -230,6 +252,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="NODE",
         default=None,
         help="DBC senders on the bus side (e.g. MCU); default: learn from the first traffic",
+    )
+    p.add_argument(
+        "--bus-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra python-can bus argument, e.g. port=43113 (udp_multicast), fd=true; repeatable",
     )
     p.add_argument("--poll-ms", type=float, default=1.0, help="bus poll period, ms (default 1)")
     p.add_argument(
