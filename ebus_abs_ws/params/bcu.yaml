@@ -30,7 +30,7 @@ bcu:
     slip_speed_eps_mps: 1.0                 # assumed: slip denominator floor near standstill
     vref_up_gain_1_s: 20.0                  # assumed: a faster braked wheel corrects v_ref within ~50 ms
     vref_down_gain_1_s: 0.1                 # assumed: only slow drift correction while braking
-    vref_up_accel_limit_mps2: 3.0           # assumed: a faster wheel may lift v_ref by at most 0.3 g beyond the accelerometer
+    vref_correction_limit_mps2: 3.0         # assumed: the wheels may move v_ref by at most 0.3 g beyond the accelerometer
     vref_free_wheel_torque_nm: 300.0        # assumed: ~1 % of a full brake; such a wheel rolls with < 0.5 % slip
     vref_free_accel_margin_mps2: 1.5        # assumed: a spinning-up wheel accelerates far faster than the body
     vref_free_gain_1_s: 20.0                # assumed: free-rolling wheels are the truth: follow them within ~50 ms
@@ -39,11 +39,12 @@ bcu:
     # --- wheel-speed sensor plausibility
     sensor_overspeed_margin_mps: 2.0        # assumed: a braked wheel cannot outrun the bus by 2 m/s + 10 %
     sensor_overspeed_cycles: 3              # assumed: 30 ms of overspeed excludes the sensor
-    sensor_stuck_cycles: 15                 # assumed: 150 ms without a single changed reading
+    sensor_stuck_cycles: 5                  # assumed: 50 ms without a single changed reading (with the v_ref change below)
     sensor_stuck_ref_change_mps: 0.2        # assumed: while v_ref moved by this
     sensor_zero_speed_mps: 0.3              # assumed: ~1 km/h counts as standing
     sensor_zero_max_s: 0.3                  # assumed: a released wheel spins up well within 300 ms, even on ice
     sensor_zero_release_pa: 50000.0         # assumed: chamber below 0.5 bar counts as released
+    sensor_fault_pressure_ratio: 0.6        # assumed: below the sliding/peak friction ratio (0.65-0.68 on dry, wet, snow; Burckhardt)
     sensor_check_min_speed_mps: 3.0         # assumed: no checks near standstill
     # --- phase-plane law
     slip_target: 0.12                       # assumed: >= 97 % of peak mu on dry/wet asphalt and snow (Burckhardt)

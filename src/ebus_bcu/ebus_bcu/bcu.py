@@ -41,8 +41,10 @@ checker) or reports a request fault (FaultFlags bits 0-2), or a VCU frame that i
 the regen request to 0 and switches to ``friction_only`` in the same cycle (so within the E2E
 timeout of 3 cycles); leaving the fallback needs ``mcu_recovery_s`` of valid frames and no wheel
 in ABS. A wheel-speed sensor judged implausible (estimation.check_sensor) is excluded for good;
-its wheel takes the slip, acceleration and valve command of its axle partner (select-low with
-one sensor left); with both sensors of an axle gone that axle gets the driver pressure.
+its wheel takes the slip and acceleration of its axle partner and a pressure target of
+``sensor_fault_pressure_ratio`` times the partner's brake torque (select-low with one sensor
+left: below the partner, so an unseen wheel that locked before the exclusion unlocks); with both
+sensors of an axle gone that axle gets the driver pressure.
 """
 
 from __future__ import annotations
@@ -538,12 +540,22 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
                 valves[i] = valve_for_target(
                     valves[i], p_target[i], inp.chamber_pressure_pa[i], supply, p
                 )
-    # select-low with one sensor left: the excluded wheel copies its axle partner
+    # select-low with one sensor left: the excluded wheel, whose state nobody can see, follows
+    # its axle partner's pressure scaled by sensor_fault_pressure_ratio, so that it sits below
+    # the torque that holds the partner at lambda* and a wheel already locked unlocks
     for i in range(N_WHEELS):
         j = est.AXLE_PARTNER[i]
         if excluded[i] and not excluded[j]:
-            valves[i] = ValveState(valves[j].cmd, valves[j].held_s)
-            p_target[i] = p_target[j]
+            partner_pa = min(p_target[j], inp.chamber_pressure_pa[j])
+            tgt = est.pressure_for_torque_pa(
+                p.sensor_fault_pressure_ratio * est.pneumatic_torque_nm(partner_pa, gains[j], p),
+                gains[i],
+                p,
+            )
+            p_target[i] = min(tgt, supply)
+            valves[i] = valve_for_target(
+                state.valves[i], p_target[i], inp.chamber_pressure_pa[i], supply, p
+            )
             abs_active[i] = abs_active[j]
 
     if not braking and strategy != "regen_only":

@@ -101,6 +101,7 @@ class BusConfig:
     atmospheric_pa: float = 101325.0
     valve_delay_s: float = 0.004
     relaxation_length_m: float = 0.25
+    relaxation_min_speed_mps: float = 5.0
     motor_tau_s: float = 0.015
     motor_max_torque_nm: float = 2500.0
     motor_max_power_w: float = 250000.0
@@ -196,7 +197,9 @@ def bus_step(
     for i in range(4):
         slip = (s.v_mps - s.omega_rad_s[i] * r) / max(s.v_mps, 0.5)
         f_ss = mu_burckhardt(slip, cfg.surface) * fz[i]
-        rate = max(s.v_mps, 0.5) / cfg.relaxation_length_m
+        # low-speed damping: the lag's rate v / sigma is floored (a pure v / sigma leaves the
+        # wheel-tyre mode almost undamped below ~5 m/s; real carcasses damp it)
+        rate = max(s.v_mps, cfg.relaxation_min_speed_mps) / cfg.relaxation_length_m
         a = min(1.0, rate * dt)
         fx.append(s.fx_n[i] + a * (f_ss - s.fx_n[i]))
     gain = (cfg.brake_gain_front_nm_per_pa,) * 2 + (cfg.brake_gain_rear_nm_per_pa,) * 2

@@ -57,13 +57,14 @@ def reference_speed(
 ) -> float:
     """Next vehicle reference speed estimate (m/s, >= 0).
 
-    Prediction by the accelerometer; correction by the wheels. A free-rolling wheel (no brake
-    torque on it, ``free``) runs at the vehicle's speed: the estimate follows the mean of the
-    free wheels both ways with ``vref_free_gain_1_s``. While every wheel is braked they run slower
-    than the vehicle (they slip), so the fastest one pulls the estimate up firmly but down only
-    weakly (accelerometer drift); it may not pull it up faster than ``vref_up_accel_limit_mps2``
-    beyond the accelerometer (a jumping sensor cannot drag it, a wheel overshooting after a
-    release barely does). Without braking every usable wheel counts as free.
+    Prediction by the accelerometer; correction by the wheels, never faster than
+    ``vref_correction_limit_mps2`` beyond the accelerometer (so a jumping or dead sensor can
+    drag the estimate only slowly, while the plausibility checks catch it). A free-rolling wheel
+    (no brake torque on it and no spin-up under way, ``free``) runs at the vehicle's speed: the
+    estimate follows the fastest free wheel both ways with ``vref_free_gain_1_s``. While every
+    wheel is braked they run slower than the vehicle (they slip), so the fastest one pulls the
+    estimate up firmly (``vref_up_gain_1_s``) but down only weakly (``vref_down_gain_1_s``,
+    accelerometer drift). Without braking every usable wheel counts as free.
     """
     dt = p.cycle_s
     v_pred = v_prev_mps + accel_x_mps2 * dt
@@ -76,14 +77,13 @@ def reference_speed(
         if ok and (f or not braking)
     ]
     if free_speeds:
-        err = sum(free_speeds) / len(free_speeds) - v_pred
-        return max(v_pred + min(1.0, p.vref_free_gain_1_s * dt) * err, 0.0)
-    err = max(speeds) - v_pred
-    if err > 0:
-        v = v_pred + min(min(1.0, p.vref_up_gain_1_s * dt) * err, p.vref_up_accel_limit_mps2 * dt)
+        corr = min(1.0, p.vref_free_gain_1_s * dt) * (max(free_speeds) - v_pred)
     else:
-        v = v_pred + min(1.0, p.vref_down_gain_1_s * dt) * err
-    return max(v, 0.0)
+        err = max(speeds) - v_pred
+        gain = p.vref_up_gain_1_s if err > 0 else p.vref_down_gain_1_s
+        corr = min(1.0, gain * dt) * err
+    limit = p.vref_correction_limit_mps2 * dt
+    return max(v_pred + min(limit, max(-limit, corr)), 0.0)
 
 
 def filtered_derivative(

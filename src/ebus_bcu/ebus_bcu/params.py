@@ -83,8 +83,8 @@ class BcuParams:
     vref_down_gain_1_s: float = _p(
         "reference speed correction gain towards a slower fastest wheel", 0.0, 100.0
     )
-    vref_up_accel_limit_mps2: float = _p(
-        "max rate a faster wheel may pull the reference up, beyond the accelerometer", 0.0, 100.0
+    vref_correction_limit_mps2: float = _p(
+        "max rate the wheels may move v_ref beyond the accelerometer", 0.0, 100.0
     )
     vref_free_wheel_torque_nm: float = _p(
         "a wheel with less brake torque than this rolls freely: a speed reference", 0.0, 1e4
@@ -113,6 +113,9 @@ class BcuParams:
         "time a wheel may stand with its brake released while v_ref is high", 0.01, 10.0
     )
     sensor_zero_release_pa: float = _p("chamber pressure counted as released", 0.0, 3e5)
+    sensor_fault_pressure_ratio: float = _p(
+        "brake torque of a wheel without its sensor, relative to its axle partner", 0.0, 1.0
+    )
     sensor_check_min_speed_mps: float = _p("v_ref above which sensors are checked", 0.0, 50.0)
     # --- phase-plane law
     slip_target: float = _p("lambda*, the target slip", 0.01, 0.5)

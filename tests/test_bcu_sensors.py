@@ -1,0 +1,117 @@
+"""Estimation and wheel-speed sensor plausibility: reference speed, slip at standstill, stuck,
+dropped-out and jumping sensors, select-low with the axle partner."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ebus_bcu import estimation as est
+from ebus_bcu.bcu import BcuInputs, initial_state, step
+from ebus_bcu.design_model import BusConfig, simulate_stop
+from ebus_bcu.params import load_bcu_params
+
+P = load_bcu_params()
+R = P.wheel_radius_m
+
+
+def test_slip_sign_and_standstill() -> None:
+    assert est.slip(10.0, 9.0, P) == pytest.approx(0.1)
+    assert est.slip(10.0, 11.0, P) == pytest.approx(-0.1)
+    # standstill: finite, and zero for a wheel at rest with the bus at rest
+    assert est.slip(0.0, 0.0, P) == 0.0
+    assert est.slip(0.1, 0.0, P) == pytest.approx(0.1 / P.slip_speed_eps_mps)
+    assert -1.0 <= est.slip(0.0, 5.0, P) <= 1.0
+
+
+def test_yaw_rate_correction_moves_wheels_to_the_centre_line() -> None:
+    v, yaw = 10.0, 0.3
+    wheel = []
+    for i in range(4):
+        half = (P.track_front_m if i < 2 else P.track_rear_m) / 2
+        side = 1.0 if i in (0, 2) else -1.0
+        wheel.append((v - side * yaw * half) / R)  # left wheels slower in a left turn
+    ground = est.wheel_ground_speeds_mps(wheel, yaw, P)
+    np.testing.assert_allclose(ground, [v] * 4, rtol=1e-12)
+
+
+def test_reference_speed_tracks_the_bus_through_abs_cycles() -> None:
+    tr = simulate_stop(load_bcu_params(overrides={"strategy": "proposed"}), BusConfig(), 55 / 3.6)
+    v = np.array(tr.v_mps)
+    vref = np.array([o.v_ref_mps for o in tr.outputs])
+    sel = v > 5.0  # above the ABS cut-off (below it the wheels may lock: accelerometer only)
+    assert np.max(np.abs(vref[sel] - v[sel]) / v[sel]) < 0.03
+
+
+def inputs(t: float, wheel: tuple[float, ...], v: float) -> BcuInputs:
+    return BcuInputs(
+        t_s=t,
+        wheel_speed_rad_s=wheel,
+        chamber_pressure_pa=(300e3,) * 4,
+        foot_valve_pressure_pa=300e3,
+        accel_x_mps2=-3.0,
+        yaw_rate_rps=0.0,
+        vcu_demand_valid=True,
+        regen_allowance_valid=True,
+        mcu_valid=True,
+        regen_allowance_nm=2500.0,
+        regen_enable=True,
+        mcu_avail_regen_nm=2500.0,
+        mcu_avail_drive_nm=2500.0,
+    )
+
+
+def test_jumping_sensor_is_excluded_and_cannot_drag_the_reference() -> None:
+    s, v, t = initial_state(P), 15.0, 0.0
+    for _ in range(20):
+        s, o = step(s, inputs(t, (0.97 * v / R,) * 4, v), P)
+        t += P.cycle_s
+        v -= 3.0 * P.cycle_s
+    assert o.fault_sensor_mask == 0
+    masks = []
+    for _ in range(10):
+        w = (0.97 * v / R,) * 4
+        s, o = step(s, inputs(t, (1.6 * v / R, *w[1:]), v), P)  # fl jumps 60 % high
+        masks.append(o.fault_sensor_mask)
+        assert o.v_ref_mps < v + 0.1
+        t += P.cycle_s
+        v -= 3.0 * P.cycle_s
+    first = masks.index(1)
+    assert first + 1 == P.sensor_overspeed_cycles
+    assert masks[-1] == 1  # latched
+
+
+@pytest.mark.parametrize("surface", ["dry_asphalt", "wet_asphalt", "snow"])
+@pytest.mark.parametrize(("wheel", "kind"), [(2, "stuck"), (0, "stuck"), (1, "zero"), (3, "zero")])
+def test_implausible_sensor_excluded_and_its_wheel_follows_its_partner(
+    surface, wheel, kind
+) -> None:
+    p = load_bcu_params(overrides={"strategy": "proposed"})
+    t_fault = 0.6
+    tr = simulate_stop(p, BusConfig(surface=surface), 55 / 3.6, sensor_fault=(wheel, kind, t_fault))
+    masks = [o.fault_sensor_mask for o in tr.outputs]
+    flagged = [t for t, m in zip(tr.t_s, masks, strict=True) if m & (1 << wheel)]
+    assert flagged, "the faulty sensor was never excluded"
+    assert masks[-1] == 1 << wheel  # only that one, latched
+    delay = flagged[0] - t_fault
+    # stuck: 15 frozen readings; dropout: ABS first vents the "locked" wheel, then 0.3 s
+    assert delay <= (0.2 if kind == "stuck" else 0.8)
+    partner = est.AXLE_PARTNER[wheel]
+    k0 = tr.t_s.index(flagged[0])
+    for inp, o in zip(tr.inputs[k0:], tr.outputs[k0:], strict=True):
+        assert o.slip[wheel] == o.slip[partner]
+        partner_pa = min(o.pressure_target_pa[partner], inp.chamber_pressure_pa[partner])
+        assert o.pressure_target_pa[wheel] <= max(partner_pa, 0.0) + 1.0
+    # no wheel (by ground truth) stays locked above 15 km/h, and the bus stops
+    slip = np.array(tr.true_slip)
+    fast = np.array(tr.v_mps) > 15 / 3.6
+    assert ((slip > 0.95) & fast[:, None]).sum(axis=0).max() * 0.01 <= 0.1
+    assert tr.v_mps[-1] < 1.0
+
+
+def test_healthy_sensors_never_flagged_on_any_surface() -> None:
+    for surface in ("dry_asphalt", "wet_asphalt", "snow", "ice"):
+        for strategy in ("proposed", "friction_only", "no_abs"):
+            p = load_bcu_params(overrides={"strategy": strategy})
+            tr = simulate_stop(p, BusConfig(surface=surface), 50 / 3.6)
+            assert all(o.fault_sensor_mask == 0 for o in tr.outputs), (surface, strategy)
