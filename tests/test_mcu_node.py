@@ -218,3 +218,8 @@ def test_mcu_node_realtime_ramps_out_when_requests_stop(ros_context, executor, s
     assert spin(executor, lambda: bool(cmds) and cmds[-1] == pytest.approx(-regen_limit), 10.0)
     talking[0] = False
     assert spin(executor, lambda: cmds[-1] == 0.0, 2.0)
+
+
+def test_mcu_node_refuses_a_cycle_other_than_the_graphs(ros_context):
+    with pytest.raises(ValueError, match="cycle_s"):
+        McuNode(context=ros_context, parameter_overrides=[Parameter("cycle_s", value=0.005)])

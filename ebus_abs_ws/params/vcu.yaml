@@ -12,4 +12,3 @@ vcu:
     regen_power_max_w: 250000.0         # = params/mcu.yaml max_power_w (the motor peak power)
     soc_derate_start_pct: 90.0          # assumed: typical BMS charge derating onset
     soc_full_pct: 98.0                  # assumed: usable window top; no charge at and above it
-    cycle_s: 0.01                       # DBC: GenMsgCycleTime of VCU_BrakeDemand

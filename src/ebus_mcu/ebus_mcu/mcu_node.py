@@ -17,7 +17,7 @@ from ebus_mcu.app import DEENERGISED, McuApp, McuIoInputs
 from ebus_mcu.mcu import default_params_path, load_mcu_params, parameter_specs
 from ebus_msgs_py.ecu_node import EcuNode
 from ebus_msgs_py.io import joint_state, read_joint
-from ebus_msgs_py.topics import IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
+from ebus_msgs_py.topics import CYCLE_S, IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
 
 
 class McuNode(EcuNode):
@@ -30,7 +30,10 @@ class McuNode(EcuNode):
             {k: (s["min"], s["max"]) for k, s in specs.items()},
             {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()},
         )
-        self.app = McuApp(load_mcu_params(values))
+        params = load_mcu_params(values)
+        if params.cycle_s != CYCLE_S:  # the rate limits are per cycle of this node's timer
+            raise ValueError(f"mcu: cycle_s = {params.cycle_s} s, the graph runs at {CYCLE_S} s")
+        self.app = McuApp(params)
         self.io: McuIoInputs | None = None
 
     def on_input(self, name: str, msg) -> None:

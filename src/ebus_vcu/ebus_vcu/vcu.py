@@ -70,7 +70,6 @@ class VcuParams:
     regen_power_max_w: float = _p("W", 0.0, 5e5, "Largest regen electrical power ever granted")
     soc_derate_start_pct: float = _p("%", 0.0, 100.0, "SOC above which the allowance shrinks")
     soc_full_pct: float = _p("%", 0.0, 100.0, "SOC at and above which the allowance is zero")
-    cycle_s: float = _p("s", 1e-3, 0.1, "VCU task period (the DBC cycle of VCU_BrakeDemand)")
 
     def __post_init__(self) -> None:
         for f in fields(self):
