@@ -618,6 +618,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     cd_ = math.cos(steer)
     sd_ = math.sin(steer)
     r = c.r
+    r2 = r * r
     veps = c.veps
     kyw = c.ky
     sigma = c.sigma
@@ -630,9 +631,9 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     road_kind = road.kind
     uniform = road_kind == "uniform"
     split = road_kind == "split"
-    sa = road.a
-    sb = road.b
-    sc1, sc2, sc3 = sa.c1, sa.c2, sa.c3
+    sa = road.a.burckhardt
+    sb = road.b.burckhardt
+    sc1, sc2, sc3, sc12, smu1 = sa
     if not uniform:
         cpsi = math.cos(psi_yaw)
         spsi = math.sin(psi_yaw)
@@ -666,7 +667,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
         dens.append(den)
         lam = (vl - wr) / den
         # d lambda / d v_x (for the implicit body update)
-        dlv = (wr / vl) / den if (den == avl and avl > 0.0) else 1.0 / den
+        dlv = wr / (vl * den) if (den == avl and avl > 0.0) else 1.0 / den
         if sigma > 0.0:
             # the lag fades out towards standstill, where a stored slip would push the bus
             ai = dt * avl / sigma
@@ -688,17 +689,17 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
                 sf = sa if y0 + xi * spsi + yi * cpsi >= 0.0 else sb
             else:
                 sf = sa if x0 + xi * cpsi - yi * spsi < at_m else sb
-            sc1, sc2, sc3 = sf.c1, sf.c2, sf.c3
+            sc1, sc2, sc3, sc12, smu1 = sf
         sres = sqrt(lam * lam + sy * sy)
         if sres > 1e-9:
             if sres < 1.0:
                 e = exp(-sc2 * sres)
                 mu = sc1 * (1.0 - e) - sc3 * sres
-                dmu = sc1 * sc2 * e - sc3
+                dmu = sc12 * e - sc3
                 if dmu < 0.0:
                     dmu = 0.0
             else:
-                mu = sc1 * (1.0 - exp(-sc2)) - sc3
+                mu = smu1
                 dmu = 0.0
             fres = mu * fzi / sres
             fxb.append(fres * lam)
@@ -709,9 +710,10 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
         else:
             fxb.append(0.0)
             fyw.append(0.0)
-            dfx = fzi * (sc1 * sc2 - sc3)
-        dmp.append(dfx * ai * r * r / den)
-        kvx.append(dfx * ai * dlv)
+            dfx = fzi * (sc12 - sc3)
+        dfx *= ai
+        dmp.append(dfx * r2 / den)
+        kvx.append(dfx * dlv)
 
     # --- wheel spin: fronts independent (implicit Coulomb brake), rears coupled through the
     # differential and the motor inertia

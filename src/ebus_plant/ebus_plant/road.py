@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 
@@ -27,6 +28,11 @@ class Surface:
     c1: float
     c2: float
     c3: float
+
+    @cached_property
+    def burckhardt(self) -> tuple[float, float, float, float, float]:
+        """(c1, c2, c3, c1 * c2, mu(1)): what the plant's tyre loop needs, computed once."""
+        return (self.c1, self.c2, self.c3, self.c1 * self.c2, self.mu(1.0))
 
     @property
     def lambda_peak(self) -> float:
