@@ -139,3 +139,24 @@ def test_recovery_needs_valid_frames_for_the_recovery_time() -> None:
     assert outs[back + recovery_cycles - 5].fallback_active
     assert not outs[back + recovery_cycles + 5].fallback_active
     assert outs[-1].motor_torque_request_nm < 0.0
+
+
+def test_vcu_frames_stopped_drop_regen_and_report_fault_vcu() -> None:
+    app = BcuApp(load_bcu_params(overrides={"strategy": "proposed"}))
+    mcu_tx, rx = CanTransmitter("MCU"), CanReceiver("BCU")
+    vcu_tx = CanTransmitter("VCU", [FrameFault("frame_drop", "all", 1.0, 0, 0.0, 0.5)])
+    prev: list[bytes] = []
+    outs = []
+    for n in range(80):
+        t_ns = n * CYCLE_NS
+        for buf in prev:
+            rx.receive(buf, t_ns)
+        rx.poll(t_ns)
+        out, _ = app.cycle(n, t_ns, IO, rx)
+        outs.append(out.law)
+        prev = [mcu_tx.cycle(n, MCU_OK), vcu_tx.cycle(n, VCU_OK)]
+    assert outs[FAULT_CYCLE - 1].motor_torque_request_nm < -100.0
+    n = first_fallback(outs, FAULT_CYCLE)
+    # VCU_RegenAllowance is a 20 ms frame: its timeout is 3 of its cycles (60 ms)
+    assert n - (FAULT_CYCLE + 1) <= 6
+    assert outs[n].fault_vcu and not outs[n].fault_mcu

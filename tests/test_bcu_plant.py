@@ -59,3 +59,27 @@ def test_regen_bias_recovers_energy_during_abs(runs, surface, vehicle) -> None:
     assert plus["regen_energy_j"] > prop["regen_energy_j"] + 10e3
     assert plus["regen_energy_j"] > runs["friction_only", surface, vehicle]["regen_energy_j"]
     assert plus["epsilon"] >= 0.75
+
+
+def mean_motor_torque_during_abs(result) -> float:
+    s = result.series
+    rear_abs = s.abs_active[:, 2] | s.abs_active[:, 3]
+    return float(s.motor_torque_nm[rear_abs].mean())
+
+
+def test_pitfall_overestimated_t_steady_makes_the_motor_drive() -> None:
+    """DESIGN section 5's pitfall, measured rather than assumed away: the unladen bus on snow
+    with a BCU that believes it is laden (F_x from deceleration x load, mass fixed at the laden
+    bound) overestimates T_steady; the pneumatic brake then over-brakes, T_dyna is negative on
+    average and the motor drives: the battery loses energy during ABS. proposed_plus's adaptive
+    de-bias learns the error and the motor regenerates on average again."""
+    scenario, _ = load("r13_adhesion_snow_unladen")
+    wrong = {"fx_estimator": "load", "mass_initial_kg": 20000.0, "mass_max_kg": 20000.0}
+    wrong |= {"mass_estimation_tau_s": 0.0}
+    prop = run_batch(scenario, "proposed", overrides={"bcu": wrong})
+    plus = run_batch(scenario, "proposed_plus", overrides={"bcu": wrong})
+    assert mean_motor_torque_during_abs(prop) > 0.0  # drives on average
+    assert prop.metrics["regen_energy_j"] < 0.0  # the battery pays
+    assert mean_motor_torque_during_abs(plus) < -100.0  # regenerates on average
+    assert plus.metrics["regen_energy_j"] > 50e3
+    assert plus.metrics["epsilon"] >= 0.75

@@ -8,6 +8,21 @@ torque positive = driving, negative = regenerative braking; slip positive in bra
 gauge. The motor acts on the rear wheels through an open differential: a shaft torque T gives
 -T i / 2 of braking torque at each rear wheel (i = ``driveline_ratio``).
 
+F_x in T_steady (``fx_estimator``). DESIGN asks for F_x "from measured deceleration and load".
+Two readings are implemented and were measured on the plant (R13 stops, 55 km/h):
+
+- ``load``: F_x,i = m_hat * a * (dynamic load share of wheel i), m_hat an online mass estimate
+  from the braking force balance. It is the axle-average force, not the wheel's own: a wheel
+  past its friction peak does not see its own force drop, and T_dyna alone (gain J v k / r,
+  ~4.5 kN m per unit slip at 10 m/s on a front wheel) is weaker than the tyre's negative slope
+  there (~7 kN m per unit slip at lambda 0.3 on dry asphalt), so such a wheel locks. Measured:
+  unladen wheels lock (snow unladen 5.9 s locked, slip RMS 0.62).
+- ``torque_balance`` (default): each wheel's own force from its measured deceleration and brake
+  torque, F_x,i r = T_b,i + J_i domega_i (T_b from the chamber pressure sensor and K_b, plus the
+  MCU's reported motor torque on the rear). Then T_steady cancels the wheel's own tyre force the
+  way the design model assumes, and the slip follows lambda* on every surface and load
+  (measured epsilon 0.99-1.02, slip RMS 0.02-0.08, no lock).
+
 Strategies (``params.strategy``):
 
 - ``proposed`` (the paper): per wheel the phase-plane T_opt = T_steady + T_dyna
