@@ -12,14 +12,16 @@ Models (DESIGN section 4):
   (linearly implicit Euler) because the tyre-wheel mode is faster than 1 kHz at low speed; the
   friction brake is an implicit Coulomb friction (a stopped wheel with the brake on stays at 0);
 - tyre: slip lambda = (v_x - omega r) / max(|v_x|, |omega r|, v_eps) (positive in braking; equals
-  DESIGN's definition in braking and stays bounded in drive and at standstill), lateral slip
-  s_y = k * v_y / max(|v_x|, v_eps) with k = k_y + (1 - k_y) |lambda| (k_y, per axle, sets the cornering
-  stiffness of the rolling tyre; k -> 1 at lock so a sliding tyre's force opposes its sliding
-  velocity, as in Kiencke-Nielsen's unscaled form); combined slip by the Burckhardt / Kiencke-Nielsen resultant
-  slip s = hypot(lambda, s_y): |F| = mu(s) F_z shared in proportion lambda : s_y (a friction
-  circle in slip space, which saturates the lateral force and makes a locked wheel's force oppose
-  its sliding); optional longitudinal relaxation length sigma (d lambda_r/dt = v / sigma *
-  (lambda - lambda_r));
+  DESIGN's definition in braking and stays bounded in drive and at standstill); lateral slip
+  s_y = k * v_y / max(|v_x|, v_eps) with k = k_y + (1 - k_y) |lambda| (k_y, per axle, sets the
+  cornering stiffness of the rolling tyre; k -> 1 at lock so that a sliding tyre's force opposes
+  its sliding velocity, as in Kiencke-Nielsen's unscaled form); combined slip by the
+  Burckhardt / Kiencke-Nielsen resultant slip s = hypot(lambda, s_y): |F| = mu(s) F_z shared in
+  proportion lambda : s_y (a friction circle in slip space: it saturates the lateral force and
+  trades it against the longitudinal one); optional longitudinal relaxation length sigma
+  (d lambda_r/dt = |v| / sigma * (lambda - lambda_r)), faded out below
+  tyre.relaxation_fade_speed_mps so a stopped tyre stores no slip. The body's v_x update is also
+  linearly implicit in the tyre force, so a braked bus comes to rest without oscillating;
 - pneumatic brake per wheel: three-state modulator (INFLATE: chamber <-> delayed foot-valve line,
   HOLD, EXHAUST: chamber -> atmosphere), compressible orifice mass flow (choked below the
   critical pressure ratio), chamber pressure from the control-volume energy balance
@@ -38,6 +40,10 @@ negative = regenerative; tyre F_x positive = braking; current positive = dischar
 are gauge. Wheel order (fl, fr, rl, rr) = ebus_msgs_py.topics.WHEELS (tests check it; topics.py
 imports rclpy, so pure code cannot import it). Valve commands: +1 inflate, 0 hold, -1 exhaust
 (= VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST).
+
+Dead time: the line is a buffer of round(brake.line_dead_time_s / dt_s) past foot-valve pressures
+held in the state (rebuilt if dt_s changes). Inputs are checked: a non-finite input or a valve
+state other than +1/0/-1 raises ValueError rather than poisoning the state.
 
 Energy (all J, accumulated by ``step`` with mid-step velocities so that the discrete balance
 closes): kinetic energy lost = brake_work + tyre_slip_work + drag_work + rolling_work
