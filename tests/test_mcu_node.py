@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -223,3 +224,28 @@ def test_mcu_node_realtime_ramps_out_when_requests_stop(ros_context, executor, s
 def test_mcu_node_refuses_a_cycle_other_than_the_graphs(ros_context):
     with pytest.raises(ValueError, match="cycle_s"):
         McuNode(context=ros_context, parameter_overrides=[Parameter("cycle_s", value=0.005)])
+
+
+def test_mcu_node_installed_without_source_tree_needs_params_file(
+    ros_context, monkeypatch, tmp_path
+):
+    """colcon-installed: no ebus_abs_ws next to the module; --params-file supplies every value."""
+    import ebus_mcu.mcu_node as mod
+    from ebus_mcu.mcu import ParameterError
+
+    monkeypatch.setattr(mod, "default_params_path", lambda: tmp_path / "absent.yaml")
+    values = dataclasses.asdict(P)
+    node = McuNode(
+        context=ros_context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in values.items()],
+    )
+    assert node.app.params == P
+    assert node.describe_parameter("max_torque_nm").floating_point_range[0].to_value == 4000.0
+    node.destroy_node()
+    with pytest.raises(ParameterError, match="missing parameter"):
+        McuNode(
+            context=ros_context,
+            parameter_overrides=[
+                Parameter(k, value=v) for k, v in values.items() if k != "efficiency"
+            ],
+        )

@@ -122,3 +122,28 @@ def test_vcu_node_parameters(ros_context, executor):
     desc = node.describe_parameter("soc_full_pct")
     assert desc.read_only
     assert desc.floating_point_range[0].to_value == 100.0
+
+
+def test_vcu_node_installed_without_source_tree_needs_params_file(
+    ros_context, monkeypatch, tmp_path
+):
+    import dataclasses
+
+    import ebus_vcu.vcu_node as mod
+    from ebus_vcu.vcu import ParameterError
+
+    monkeypatch.setattr(mod, "default_params_path", lambda: tmp_path / "absent.yaml")
+    values = dataclasses.asdict(P)
+    node = VcuNode(
+        context=ros_context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in values.items()],
+    )
+    assert node.app.params == P
+    node.destroy_node()
+    with pytest.raises(ParameterError, match="soc_full_pct"):
+        VcuNode(
+            context=ros_context,
+            parameter_overrides=[
+                Parameter(k, value=v) for k, v in values.items() if k != "soc_full_pct"
+            ],
+        )

@@ -9,9 +9,12 @@ declared with its range.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
+from rclpy.parameter import Parameter
 
 from ebus_mcu.app import DEENERGISED, McuApp, McuIoInputs
 from ebus_mcu.mcu import default_params_path, load_mcu_params, parameter_specs
@@ -23,13 +26,7 @@ from ebus_msgs_py.topics import CYCLE_S, IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CH
 class McuNode(EcuNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("mcu", "MCU", (IO_MOTOR,), (IO_MOTOR_TORQUE_CMD,), **kwargs)
-        specs = parameter_specs()
-        defaults = dataclasses.asdict(load_mcu_params(default_params_path()))
-        values = self.declare_calibration(
-            defaults,
-            {k: (s["min"], s["max"]) for k, s in specs.items()},
-            {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()},
-        )
+        values = declare_calibration(self, load_mcu_params, default_params_path())
         params = load_mcu_params(values)
         if params.cycle_s != CYCLE_S:  # the rate limits are per cycle of this node's timer
             raise ValueError(f"mcu: cycle_s = {params.cycle_s} s, the graph runs at {CYCLE_S} s")
@@ -55,6 +52,28 @@ class McuNode(EcuNode):
 
     def diagnostic_values(self) -> dict[str, float]:
         return super().diagnostic_values() | self.app.counters()
+
+
+def declare_calibration(node: EcuNode, load, source_tree_file) -> dict:
+    """Declare every calibration parameter read-only, with its range and unit.
+
+    Defaults come from the source tree's ebus_abs_ws/params file when it is there; an installed
+    package (colcon) has no such file, so there every value must come from --params-file
+    (declared typed without a value; a missing one is refused by the loader, naming it).
+    """
+    specs = parameter_specs()
+    ranges = {k: (s["min"], s["max"]) for k, s in specs.items()}
+    docs = {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()}
+    if Path(source_tree_file).is_file():
+        return node.declare_calibration(dataclasses.asdict(load(source_tree_file)), ranges, docs)
+    values = {}
+    for name, (lo, hi) in ranges.items():
+        desc = ParameterDescriptor(description=docs[name], read_only=True)
+        desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+        p = node.declare_parameter(name, Parameter.Type.DOUBLE, desc)
+        if p.type_ is not Parameter.Type.NOT_SET:
+            values[name] = p.value
+    return values
 
 
 def main(args=None) -> None:
