@@ -1,0 +1,361 @@
+"""Replay a recording onto its topics: feed a recorded run to a node under test.
+
+``ebus replay F.mcap [--rate R] [--loop] [--topics ...] [--start S] [--clock] [--delay S]``
+publishes the recorded CDR bytes as they are (no decode, no re-encode) on their topics, at
+their log times scaled by 1 / R. Before the first message it waits until every subscriber
+present in the graph at start is matched by the replayer's publishers (or ``--delay S``
+more), and it publishes reliably with a deep history, so a recorder or a node under test
+started first gets every message. ``--clock`` publishes /clock at each new log time (the
+recorded /clock, if any, is then not replayed). A truncated file replays what is readable and
+says where it stopped; only a file with nothing readable is an error.
+
+In process (tests): ``Replayer(path, ..., context=ctx)`` is a node; ``play(executor)`` spins
+that executor while it waits, so subscribers in the same executor receive as it goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ebus_msgs_py import topics as T
+from ebus_msgs_py.io import ns_to_stamp
+from ebus_sim.mcap_io import McapFileError, ReadReport, iter_messages
+
+MIN_DEPTH = 1000  # replay publishers keep this many samples for slow readers
+
+
+def replay_qos(name: str) -> QoSProfile:
+    """The table's QoS for ``name`` with a deep history; reliable keep-last for other topics."""
+    row = T.TOPICS.get(name)
+    if row is None:
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=MIN_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+    q = row.qos_profile
+    return QoSProfile(
+        history=q.history,
+        depth=max(q.depth, MIN_DEPTH),
+        reliability=q.reliability,
+        durability=q.durability,
+    )
+
+
+def message_class(type_name: str) -> type:
+    """'pkg/msg/Name' -> the rclpy message class; McapFileError if not installed."""
+    try:
+        pkg, kind, name = type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError):
+        raise McapFileError(f"message type {type_name!r} is not installed here") from None
+
+
+def playback_offsets_s(log_times_ns: Sequence[int], rate: float) -> list[float]:
+    """Wall-clock offsets from the first message at which each message is due."""
+    if not log_times_ns:
+        return []
+    t0 = log_times_ns[0]
+    return [(t - t0) / 1e9 / rate for t in log_times_ns]
+
+
+@dataclass
+class ReplayStats:
+    published: dict[str, int] = field(default_factory=dict)
+    clock_ticks: int = 0
+    loops: int = 0
+    wall_s: float = 0.0
+    matched: bool = True  # every subscriber present at start was matched before playing
+
+    @property
+    def total(self) -> int:
+        return sum(self.published.values())
+
+
+@dataclass(frozen=True)
+class _Item:
+    topic: str
+    log_time_ns: int
+    data: bytes
+
+
+class Replayer(Node):
+    """Publishes a recording's messages (raw CDR) on their topics; see the module docstring.
+
+    ``topics``: names (absolute or relative) to replay, default all. ``start_s``: skip the
+    first S seconds of log time. ``report``: the `ReadReport` (truncation) of the file.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        rate: float = 1.0,
+        loop: bool = False,
+        topics: Iterable[str] | None = None,
+        start_s: float = 0.0,
+        clock: bool = False,
+        delay_s: float = 0.0,
+        match_timeout_s: float = 5.0,
+        node_name: str = "ebus_replay",
+        **node_kwargs: Any,
+    ) -> None:
+        if not rate > 0:
+            raise ValueError(f"--rate {rate}: must be > 0")
+        if start_s < 0:
+            raise ValueError(f"--start {start_s}: must be >= 0")
+        if delay_s < 0:
+            raise ValueError(f"--delay {delay_s}: must be >= 0")
+        self.path = Path(path)
+        self.rate, self.loop, self.clock = rate, loop, clock
+        self.delay_s, self.match_timeout_s = delay_s, match_timeout_s
+        self.report = ReadReport(str(self.path))
+        items = [
+            _Item(m.topic, m.log_time_ns, m.data)
+            for m in iter_messages(self.path, decode=False, report=self.report)
+        ]
+        if not items:
+            raise McapFileError(f"nothing to replay: {self.report.describe()}")
+        wanted = None
+        if topics is not None:
+            wanted = {n if n.startswith("/") else "/" + n for n in topics}
+            unknown = wanted - set(self.report.types)
+            if unknown:
+                raise ValueError(
+                    f"{self.path}: no topic {sorted(unknown)} in the recording "
+                    f"(it has {sorted(self.report.types)})"
+                )
+        t_first = min(i.log_time_ns for i in items)
+        t_from = t_first + round(start_s * 1e9)
+        items = [
+            i
+            for i in items
+            if (wanted is None or i.topic in wanted)
+            and i.log_time_ns >= t_from
+            and not (clock and i.topic == T.CLOCK.name)
+        ]
+        if not items:
+            raise McapFileError(f"{self.path}: no message to replay after --start {start_s} s")
+        items.sort(key=lambda i: i.log_time_ns)  # stable: file order within one time
+        self.items = items
+        super().__init__(node_name, **node_kwargs)
+        self.publishers_by_topic = {}
+        for name in dict.fromkeys(i.topic for i in items):
+            cls = message_class(self.report.types[name])
+            self.publishers_by_topic[name] = self.create_publisher(
+                cls, name.lstrip("/"), replay_qos(name)
+            )
+        self._clock_pub = None
+        if clock:
+            self._clock_pub = self.create_publisher(
+                T.CLOCK.msg_class, T.CLOCK.relative, replay_qos(T.CLOCK.name)
+            )
+
+    @property
+    def truncated(self) -> bool:
+        return self.report.truncated
+
+    # -- waiting
+    def _wait(self, executor: Any, seconds: float) -> None:
+        if executor is not None:
+            executor.spin_once(timeout_sec=max(0.0, seconds))
+        elif seconds > 0:
+            time.sleep(seconds)
+
+    def unmatched(self) -> dict[str, tuple[int, int]]:
+        """Topics whose graph subscribers are not all matched yet: {name: (matched, present)}."""
+        out = {}
+        pubs = dict(self.publishers_by_topic)
+        if self._clock_pub is not None:
+            pubs[T.CLOCK.name] = self._clock_pub
+        for name, pub in pubs.items():
+            present = self.count_subscribers(name)
+            matched = pub.get_subscription_count()
+            if matched < present:
+                out[name] = (matched, present)
+        return out
+
+    def wait_for_subscribers(
+        self, executor: Any = None, settle_s: float = 0.0, stop: Callable[[], bool] | None = None
+    ) -> bool:
+        """Wait (at least ``settle_s`` for discovery) until every subscriber present is matched,
+        at most ``match_timeout_s``; then ``delay_s`` more. Returns whether all matched."""
+        start = time.monotonic()
+        ok = False
+        while time.monotonic() - start < self.match_timeout_s:
+            if stop is not None and stop():
+                return False
+            if time.monotonic() - start >= settle_s and not self.unmatched():
+                ok = True
+                break
+            self._wait(executor, 0.01)
+        end = time.monotonic() + self.delay_s
+        while time.monotonic() < end and not (stop is not None and stop()):
+            self._wait(executor, min(0.01, end - time.monotonic()))
+        return ok
+
+    # -- playing
+    def play(
+        self,
+        executor: Any = None,
+        *,
+        stop: Callable[[], bool] | None = None,
+        max_loops: int | None = None,
+        settle_s: float = 0.0,
+    ) -> ReplayStats:
+        """Wait for subscribers, then publish every message on time; loops if ``loop``
+        (``max_loops`` bounds it). With an ``executor`` it is spun while waiting and after
+        each message (in-process subscribers keep up)."""
+        stats = ReplayStats(published=dict.fromkeys(self.publishers_by_topic, 0))
+        stats.matched = self.wait_for_subscribers(executor, settle_s, stop)
+        wall0 = time.monotonic()
+        offsets = playback_offsets_s([i.log_time_ns for i in self.items], self.rate)
+        from rosgraph_msgs.msg import Clock
+
+        while True:
+            t0 = time.monotonic()
+            last_clock = None
+            for item, off in zip(self.items, offsets, strict=True):
+                while True:
+                    if stop is not None and stop():
+                        stats.wall_s = time.monotonic() - wall0
+                        return stats
+                    remaining = t0 + off - time.monotonic()
+                    if remaining <= 0:
+                        break
+                    self._wait(executor, min(remaining, 0.01))
+                if self._clock_pub is not None and item.log_time_ns != last_clock:
+                    self._clock_pub.publish(Clock(clock=ns_to_stamp(item.log_time_ns)))
+                    last_clock = item.log_time_ns
+                    stats.clock_ticks += 1
+                self.publishers_by_topic[item.topic].publish(item.data)
+                stats.published[item.topic] += 1
+                if executor is not None:
+                    executor.spin_once(timeout_sec=0)
+            stats.loops += 1
+            if not self.loop or (max_loops is not None and stats.loops >= max_loops):
+                break
+        stats.wall_s = time.monotonic() - wall0
+        return stats
+
+
+# --------------------------------------------------------------------------------------------
+# ebus replay
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``ebus replay`` on an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "replay",
+        help="publish a recording back onto its topics",
+        description="Publish the messages of an MCAP recording on their topics with their "
+        "recorded timing scaled by --rate, e.g. to feed a node under test.",
+    )
+    p.add_argument("file", type=Path, metavar="FILE.mcap")
+    p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    p.add_argument("--loop", action="store_true", help="repeat until interrupted")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics")
+    p.add_argument("--start", type=float, default=0.0, metavar="S", help="skip the first S s")
+    p.add_argument("--clock", action="store_true", help="publish /clock from the log times")
+    p.add_argument(
+        "--delay", type=float, default=0.0, metavar="S", help="wait S s more before playing"
+    )
+    p.add_argument(
+        "--match-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="longest wait for the subscribers present at start (default 5)",
+    )
+    p.set_defaults(func=run_replay)
+    return p
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop["flag"] = True
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    executor = EventsExecutor()
+    replayer = None
+    try:
+        replayer = Replayer(
+            args.file,
+            rate=args.rate,
+            loop=args.loop,
+            topics=args.topics,
+            start_s=args.start,
+            clock=args.clock,
+            delay_s=args.delay,
+            match_timeout_s=args.match_timeout,
+        )
+        executor.add_node(replayer)
+        if replayer.truncated:
+            print(f"ebus replay: warning: {replayer.report.describe()}", file=sys.stderr)
+        span = (replayer.items[-1].log_time_ns - replayer.items[0].log_time_ns) / 1e9
+        print(
+            f"ebus replay: {len(replayer.items)} messages on {len(replayer.publishers_by_topic)} "
+            f"topics, {span:.2f} s of log time at rate {args.rate:g}",
+            file=sys.stderr,
+            flush=True,
+        )
+        stats = replayer.play(executor, stop=lambda: stop["flag"], settle_s=0.5)
+        if not stats.matched:
+            print(
+                f"ebus replay: warning: not every subscriber matched: {replayer.unmatched()}",
+                file=sys.stderr,
+            )
+        # Let reliable readers fetch what is still in flight before the publishers go away.
+        for pub in replayer.publishers_by_topic.values():
+            pub.wait_for_all_acked(Duration(seconds=2))
+    finally:
+        if replayer is not None:
+            executor.remove_node(replayer)
+            replayer.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    print(
+        f"ebus replay: published {stats.total} messages in {stats.wall_s:.2f} s"
+        + (f" ({stats.loops} loops)" if args.loop else ""),
+        file=sys.stderr,
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Standalone entry (``python -m ebus_sim.replay F.mcap``), same as ``ebus replay``."""
+    parser = argparse.ArgumentParser(prog="ebus")
+    sub = parser.add_subparsers(dest="command")
+    add_parser(sub)
+    args = parser.parse_args(["replay", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return args.func(args)
+    except (McapFileError, ValueError, OSError) as exc:
+        print(f"ebus replay: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
