@@ -84,6 +84,10 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
         while not plant.done:
             executor.spin_once(timeout_sec=0.01)
             assert time.monotonic() < deadline, "realtime run did not end"
+        # the ECUs' realtime timers go on after the run: stop them, then write what is in flight
+        stop.set()
+        for n in nodes[1:]:
+            executor.remove_node(n)
         drain(executor, recorder)
         recorder.close()
         if bench:
@@ -93,7 +97,8 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
         if thread is not None:
             thread.join(timeout=5.0)
         for n in nodes:
-            executor.remove_node(n)
+            if n in executor.get_nodes():
+                executor.remove_node(n)
             n.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown(context=ctx)
@@ -102,7 +107,6 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
     return compute_metrics(series_from_mcap(out)), info
 
 
-@pytest.mark.slow
 def test_bench_mcu_through_the_bridge_matches_the_ros_graph(tmp_path):
     ros, _ = realtime_run(tmp_path, bench=False)
     hil, info = realtime_run(tmp_path, bench=True)
