@@ -208,3 +208,18 @@ def test_cantools_decodes_out_of_range_value():
     value = msg.decode(frame[8:16], decode_choices=False)["TorqueRequest"]
     assert value == -4090.0
     assert isinstance(msg, cantools.database.can.Message)
+
+
+def test_dropped_requests_torque_zero_within_deadline():
+    """The BCU still sends, but every request frame is lost on the wire (frame_drop fault)."""
+    start_s = 0.3
+    fault = FrameFault("frame_drop", frame=REQUEST_FRAME, probability=1.0, at_s=start_s)
+    bench = Bench(bcu_faults=[fault])
+    settle(bench, P.max_torque_nm, cycles=round(start_s / CYCLE_S))
+    # the last request went out in the cycle before the fault started, read in the next one
+    k, flags = cycles_until_zero(bench, lambda b: b.cycle(P.max_torque_nm))
+    assert bench.bcu.dropped > 0
+    assert flags & FAULT_REQUEST_TIMEOUT
+    assert (k - 1) * CYCLE_S <= zero_torque_deadline_s(P) + 1e-9
+    # the receiver saw the request stream time out (nothing stale was acted on)
+    assert bench.rx[REQUEST_FRAME].status.name == "TIMEOUT"
