@@ -89,6 +89,7 @@ def test_locked_wheels_decelerate_at_g_mu_locked(laden: PlantParams, name: str) 
     expected += drag / laden.vehicle_mass_kg
     assert vm > 5.0
     assert decel == pytest.approx(expected, rel=0.03)
+    assert truth(s, laden, road).slip == (1.0, 1.0, 1.0, 1.0)
     # the tyre model itself: mu(1) exactly at the contact patches of locked wheels
     assert sum(s.tyre_force_x_n) == pytest.approx(
         surf.mu_locked * g * laden.vehicle_mass_kg, rel=1e-3
@@ -159,6 +160,8 @@ def test_energy_balance_over_a_braking_run(laden: PlantParams) -> None:
             break
     lost = ke0 - kinetic_energy_j(s, p)
     assert lost > 0.5 * ke0
+    free = truth(initial_state(p, 20.0, 0.6), p, road)
+    assert free.slip == (0.0, 0.0, 0.0, 0.0)
     assert e_brake > 0.0 and e_slip > 0.0
     assert e_shaft < 0.0  # net regeneration
     # independent sums from the truth outputs

@@ -110,7 +110,6 @@ class PlantState(NamedTuple):
     battery_current_a: float
     pedal: float
     steer_rad: float
-    slip: Quad
     tyre_force_x_n: Quad
     tyre_force_y_n: Quad
     normal_load_n: Quad
@@ -435,7 +434,6 @@ def initial_state(p: PlantParams, initial_speed_mps: float, soc: float) -> Plant
         battery_current_a=0.0,
         pedal=0.0,
         steer_rad=0.0,
-        slip=zero,
         tyre_force_x_n=zero,
         tyre_force_y_n=zero,
         normal_load_n=_consts(p).fz_static,
@@ -653,7 +651,6 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     lam_pred = []
     relax_a = []
     dens = []
-    vlong = []
     for i, xi, yi, wi, lri, fzi, ky in zip(_WHEEL_INDEX, wx, wy, om, lam_r, fz, kyw, strict=True):
         vxi = vx - yr * yi
         vyi = vy + yr * xi
@@ -663,7 +660,6 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
         else:
             vl = vxi
             vt = vyi
-        vlong.append(vl)
         wr = wi * r
         avl = vl if vl >= 0.0 else -vl
         awr = wr if wr >= 0.0 else -wr
@@ -805,13 +801,10 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
     vx1 = vx_t - dres if vx_t > dres else (vx_t + dres if vx_t < -dres else 0.0)
     dvx = vx1 - vx
     fxa = []
-    slip_kin = []
     sfx = 0.0
     sfy = 0.0
     mz = 0.0
-    for i, fw, kv, ft, xi, yi, vl, wn in zip(
-        _WHEEL_INDEX, fxw, kvx, fyw, wx, wy, vlong, om_new, strict=True
-    ):
+    for i, fw, kv, ft, xi, yi in zip(_WHEEL_INDEX, fxw, kvx, fyw, wx, wy, strict=True):
         f = fw + kv * dvx
         fxa.append(f)
         if i < 2:
@@ -823,11 +816,6 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
         sfx += bx
         sfy += by
         mz += xi * by - yi * bx
-        wr = wn * r
-        avl = vl if vl >= 0.0 else -vl
-        awr = wr if wr >= 0.0 else -wr
-        den = avl if avl > awr else awr
-        slip_kin.append((vl - wr) / (den if den > veps else veps))
     res_app = sfx + m * vy * yr - m * dvx / dt  # resistance force actually applied (against +x)
     vy1 = vy + dt * (sfy / m - vx * yr)
     yr1 = yr + dt * mz / c.iz
@@ -893,7 +881,6 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
             cur,
             pedal,
             steer,
-            tuple(slip_kin),
             tuple(fxa),
             tuple(fyw),
             fz,
@@ -955,6 +942,23 @@ def kinetic_energy_j(s: PlantState, p: PlantParams) -> float:
     )
 
 
+def kinematic_slip(s: PlantState, p: PlantParams) -> Quad:
+    """Longitudinal slip of each wheel from the state's body and wheel speeds (braking positive)."""
+    c = p.derived
+    cd_ = math.cos(s.steer_rad)
+    sd_ = math.sin(s.steer_rad)
+    r = c.r
+    veps = c.veps
+    out = []
+    for i in range(4):
+        vxi = s.vx_mps - s.yaw_rate_rps * c.wheel_y[i]
+        vyi = s.vy_mps + s.yaw_rate_rps * c.wheel_x[i]
+        vl = vxi * cd_ + vyi * sd_ if i < 2 else vxi
+        wr = s.wheel_speed_rad_s[i] * r
+        out.append((vl - wr) / max(abs(vl), abs(wr), veps))
+    return (out[0], out[1], out[2], out[3])
+
+
 def truth(s: PlantState, p: PlantParams, road: Road) -> Truth:
     """Ground truth for /plant/odom, /plant/wheels, /plant/tyres, /plant/brakes, /plant/powertrain."""
     c = _consts(p)
@@ -985,7 +989,7 @@ def truth(s: PlantState, p: PlantParams, road: Road) -> Truth:
         pneumatic_torque_nm=pn,
         motor_brake_torque_nm=motor_brake,
         chamber_pressure_pa=s.chamber_pressure_pa,
-        slip=s.slip,
+        slip=kinematic_slip(s, p),
         tyre_force_x_n=s.tyre_force_x_n,
         tyre_force_y_n=s.tyre_force_y_n,
         normal_load_n=s.normal_load_n,
