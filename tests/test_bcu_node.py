@@ -196,3 +196,5 @@ def test_bcu_node_refuses_bad_parameters(ros_context):
         BcuNode(context=ros_context, parameter_overrides=[Parameter("slip_target", value=0.9)])
     with pytest.raises(ValueError, match="strategy"):
         BcuNode(context=ros_context, parameter_overrides=[Parameter("strategy", value="abs_v2")])
+    with pytest.raises(ValueError, match="cycle_s"):
+        BcuNode(context=ros_context, parameter_overrides=[Parameter("cycle_s", value=0.005)])

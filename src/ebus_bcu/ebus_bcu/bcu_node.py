@@ -18,6 +18,7 @@ from ebus_bcu.params import BcuParams, ParameterError, default_params_path, load
 from ebus_msgs_py.ecu_node import EcuNode
 from ebus_msgs_py.io import InputError, finite, joint_state, read_joint
 from ebus_msgs_py.topics import (
+    CYCLE_S,
     IO_BRAKE_PRESSURE,
     IO_IMU,
     IO_VALVE_CMD,
@@ -43,6 +44,9 @@ class BcuNode(EcuNode):
             params = load_bcu_params(values)
         except ParameterError as exc:
             raise ValueError(f"bcu: {exc}") from exc
+        if abs(params.cycle_s - CYCLE_S) > 1e-12:
+            # the law runs once per bus cycle; a 5 ms BCU needs a 5 ms cycle in the contract
+            raise ValueError(f"bcu: cycle_s={params.cycle_s} s but the bus cycle is {CYCLE_S} s")
         self.app = BcuApp(params)
         self._io: dict[str, tuple[float, ...]] = {}
 
