@@ -25,8 +25,9 @@ Definitions (all times from the recording's simulated clock):
   integral of -battery_power_w of /plant/powertrain (wire convention V * I, positive =
   discharging) at the recorded rate, or -delta of a ``battery_terminal_energy_j`` channel if
   the recording has one.
-- max_slip: per wheel, max slip while v_x > ``slip_min_speed_mps`` (near standstill slip is
-  meaningless and every ABS lets the wheels stop).
+- max_slip: per wheel, max slip while v_x > ``slip_min_speed_mps`` (15 km/h, the R13 lock
+  threshold: near standstill slip is ill-conditioned and an ABS lets the wheels stop; ours
+  switches off below 9 km/h).
 - slip_rms: RMS of (slip - lambda*) over the wheel-samples where that wheel's ABS is active
   (BCU_Status flags); when the recording has no ABS flags, where slip > ``abs_slip_threshold``;
   both only while v_x > ``slip_min_speed_mps``. ``slip_rms_source`` says which.
@@ -80,7 +81,7 @@ class MetricParams:
     standstill_mps: float = 0.05
     lock_ratio: float = 0.05  # locked: omega r < lock_ratio * v_x
     lock_min_speed_mps: float = 15.0 * KMH  # DESIGN: lock counted above 15 km/h
-    slip_min_speed_mps: float = 5.0 * KMH  # slip statistics only above (assumed ABS cut-out)
+    slip_min_speed_mps: float = 15.0 * KMH  # slip statistics only above (as the lock rule)
     abs_slip_threshold: float = 0.05  # ABS-active stand-in when no flag is recorded
     mfdd_vb_ratio: float = 0.8  # UN R13 Annex 4
     mfdd_ve_ratio: float = 0.1
@@ -288,7 +289,7 @@ def compute_metrics(run: RunSeries, params: MetricParams | None = None) -> dict[
         out["slip_rms_source"] = f"slip>{p.abs_slip_threshold:g}"
     active = active & moving[:, None]
     if run.lambda_star is None:
-        notes["slip_rms"] = "lambda* unknown (no lambda_star parameter)"
+        notes["slip_rms"] = "lambda* unknown (no lambda_star or bcu.slip_target parameter)"
         out["slip_rms_per_wheel"] = dict.fromkeys(WHEELS)
     else:
         out["lambda_star"] = float(run.lambda_star) if np.ndim(run.lambda_star) == 0 else "series"
@@ -450,7 +451,7 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
     slip = wheels(T.PLANT_TYRES, "position")
     meta = ebus_metadata(rep)
     params = meta.get("parameters") if isinstance(meta.get("parameters"), Mapping) else {}
-    radius = _find_key(params, ("wheel_radius_m", "tyre_radius_m", "rolling_radius_m"), "plant")
+    radius = _find_key(params, ("wheel_radius_m", "radius_m"), "plant")
     if slip is None:
         if radius is None:
             raise McapFileError(f"{path}: no tyre slip recorded and no wheel radius parameter")
@@ -492,7 +493,7 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
     soc = power("battery_soc")
     if soc is not None and np.nanmax(soc) > 1.5:  # recorded in percent
         soc = soc / 100.0
-    lam = _find_key(params, ("lambda_star",), "bcu")
+    lam = _find_key(params, ("lambda_star", "slip_target"), "bcu")
     scenario_name = _scenario_name(meta.get("scenario", ""), str(path))
     return RunSeries(
         t_s=t,

@@ -1,0 +1,436 @@
+"""Reports: figures per run in the paper's style, a comparison figure and a Markdown table.
+
+``ebus report F.mcap... --out DIR`` writes to DIR:
+- per run ``<run>_<figure>.png``: speeds (vehicle and wheel circumferential speeds), slip per
+  wheel (with lambda* and the ABS-active intervals), pneumatic vs motor brake torque per wheel,
+  chamber pressures, motor torque and battery power, SOC and energy, trajectory x-y;
+- ``comparison.png``: every run's speed, rear-wheel slip, energy into the battery and
+  trajectory on shared axes;
+- ``report.md``: the metrics table (one row per run), a short summary fit for a README, the
+  notes on metrics that could not be computed, and links to the figures;
+- ``metrics.json``: the metrics of every run.
+Runs are named after their file (stem). `write_report` also takes in-memory runs
+(``(name, RunSeries)`` pairs) from the batch engine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ebus_msgs_py.topics import WHEELS
+from ebus_sim.mcap_io import McapFileError, software_version
+from ebus_sim.metrics import RunSeries, compute_metrics, series_from_mcap
+
+FIGURES = ("speeds", "slip", "torques", "pressures", "motor_power", "energy", "trajectory")
+WHEEL_COLORS = {"fl": "tab:blue", "fr": "tab:orange", "rl": "tab:green", "rr": "tab:red"}
+DPI = 120
+KMH_PER_MPS = 3.6
+
+# Columns of the Markdown table: (metric key, header, format scale, digits)
+TABLE_COLUMNS = (
+    ("stopping_distance_m", "stop dist. [m]", 1.0, 2),
+    ("stopping_time_s", "stop time [s]", 1.0, 2),
+    ("mfdd_mps2", "MFDD [m/s²]", 1.0, 2),
+    ("z_al", "z_AL [-]", 1.0, 3),
+    ("epsilon", "ε [-]", 1.0, 3),
+    ("regen_energy_j", "regen [kJ]", 1e-3, 1),
+    ("wheel_lock_s", "lock >15 km/h [s]", 1.0, 2),
+    ("abs_active_s", "ABS active [s]", 1.0, 2),
+    ("slip_rms", "slip RMS [-]", 1.0, 3),
+    ("yaw_rate_max_rps", "yaw rate max [rad/s]", 1.0, 3),
+    ("lateral_offset_m", "lat. offset [m]", 1.0, 2),
+    ("steering_max_deg", "steer max [deg]", 1.0, 1),
+)
+
+
+@dataclass
+class RunEntry:
+    name: str
+    series: RunSeries
+    metrics: dict[str, Any]
+    source: str
+
+
+@dataclass
+class ReportResult:
+    markdown: Path
+    figures: list[Path]
+    runs: list[str]
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+
+
+def _fig(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.0)):
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    return fig, axes
+
+
+def _shade(ax: Any, t: np.ndarray, active: np.ndarray | None, label: str | None = None) -> None:
+    if active is not None and np.any(active):
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=active,
+            step="post",
+            transform=ax.get_xaxis_transform(),
+            color="0.5",
+            alpha=0.15,
+            linewidth=0,
+            label=label,
+        )
+
+
+def wheel_speed_mps(run: RunSeries) -> np.ndarray:
+    """Circumferential wheel speeds omega r, or v_x (1 - slip) when the radius is unknown."""
+    if run.wheel_radius_m:
+        return np.asarray(run.wheel_speed_rad_s) * run.wheel_radius_m
+    return np.asarray(run.vx_mps)[:, None] * (1.0 - np.asarray(run.slip))
+
+
+def energy_in_j(run: RunSeries) -> np.ndarray | None:
+    if run.regen_energy_j is not None:
+        e = np.asarray(run.regen_energy_j, dtype=float)
+        return e - e[0]
+    if run.battery_power_w is not None:
+        p = np.asarray(run.battery_power_w, dtype=float)
+        return np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(run.t_s))])
+    return None
+
+
+def _any_abs(run: RunSeries) -> np.ndarray | None:
+    return None if run.abs_active is None else np.asarray(run.abs_active, bool).any(axis=1)
+
+
+def run_figures(run: RunSeries, title: str) -> dict[str, Figure]:
+    """The per-run figures (FIGURES order); a figure whose data are missing says so."""
+    t = np.asarray(run.t_s)
+    figs: dict[str, Figure] = {}
+
+    fig, ax = _fig()
+    a = ax[0, 0]
+    _shade(a, t, _any_abs(run), "ABS active")
+    a.plot(t, run.vx_mps * KMH_PER_MPS, "k", lw=2, label="vehicle")
+    ws = wheel_speed_mps(run)
+    for j, w in enumerate(WHEELS):
+        a.plot(t, ws[:, j] * KMH_PER_MPS, color=WHEEL_COLORS[w], lw=1, label=f"wheel {w}")
+    a.set(xlabel="time [s]", ylabel="speed [km/h]", title=f"{title}: vehicle and wheel speeds")
+    a.legend(fontsize=8)
+    figs["speeds"] = fig
+
+    fig, ax = _fig(2, 2, (8.0, 5.5))
+    for j, w in enumerate(WHEELS):
+        a = ax.flat[j]
+        _shade(a, t, None if run.abs_active is None else np.asarray(run.abs_active)[:, j])
+        a.plot(t, run.slip[:, j], color=WHEEL_COLORS[w], lw=1)
+        if run.lambda_star is not None:
+            lam = np.asarray(run.lambda_star, dtype=float)
+            lam = lam[:, j] if lam.ndim == 2 else np.broadcast_to(lam, t.shape)
+            a.plot(t, lam, "k--", lw=0.8, label="λ*")
+            a.legend(fontsize=8)
+        a.set(ylabel=f"slip {w} [-]", ylim=(-0.05, 1.05))
+    for a in ax[1]:
+        a.set_xlabel("time [s]")
+    fig.suptitle(f"{title}: wheel slip (shaded: ABS active)")
+    figs["slip"] = fig
+
+    fig, ax = _fig(2, 2, (8.0, 5.5))
+    for j, w in enumerate(WHEELS):
+        a = ax.flat[j]
+        a.plot(t, run.brake_torque_nm[:, j], "k", lw=1.2, label="total")
+        if run.pneumatic_torque_nm is not None:
+            a.plot(t, run.pneumatic_torque_nm[:, j], color="tab:blue", lw=1, label="pneumatic")
+        if run.motor_brake_torque_nm is not None:
+            a.plot(t, run.motor_brake_torque_nm[:, j], color="tab:green", lw=1, label="motor")
+        a.set(ylabel=f"{w} torque [N m]")
+        a.legend(fontsize=7)
+    for a in ax[1]:
+        a.set_xlabel("time [s]")
+    fig.suptitle(f"{title}: pneumatic vs motor brake torque (braking positive)")
+    figs["torques"] = fig
+
+    fig, ax = _fig()
+    a = ax[0, 0]
+    if run.chamber_pressure_pa is not None:
+        for j, w in enumerate(WHEELS):
+            a.plot(t, run.chamber_pressure_pa[:, j] / 1e5, color=WHEEL_COLORS[w], label=w)
+        a.legend(fontsize=8)
+    else:
+        _missing(a)
+    a.set(xlabel="time [s]", ylabel="chamber pressure [bar gauge]", title=f"{title}: chambers")
+    figs["pressures"] = fig
+
+    fig, ax = _fig()
+    a = ax[0, 0]
+    if run.motor_torque_nm is not None:
+        a.plot(t, run.motor_torque_nm, color="tab:purple", label="motor torque")
+        a.set_ylabel("motor shaft torque [N m] (+ drives)", color="tab:purple")
+    else:
+        _missing(a)
+    if run.battery_power_w is not None:
+        b = a.twinx()
+        b.plot(t, np.asarray(run.battery_power_w) / 1e3, color="tab:olive", label="battery")
+        b.set_ylabel("battery power [kW] (+ charging)", color="tab:olive")
+    a.set(xlabel="time [s]", title=f"{title}: motor torque and battery power")
+    figs["motor_power"] = fig
+
+    fig, ax = _fig()
+    a = ax[0, 0]
+    e = energy_in_j(run)
+    if e is not None:
+        a.plot(t, e / 1e3, color="tab:green", label="energy into the battery")
+        a.set_ylabel("energy into the battery [kJ]", color="tab:green")
+    else:
+        _missing(a)
+    if run.soc is not None:
+        b = a.twinx()
+        b.plot(t, np.asarray(run.soc) * 100, color="tab:gray", ls="--", label="SOC")
+        b.set_ylabel("SOC [%] (dashed)", color="tab:gray")
+        b.ticklabel_format(useOffset=False)
+    a.set(xlabel="time [s]", title=f"{title}: SOC and energy")
+    figs["energy"] = fig
+
+    fig = Figure(figsize=(7.0, 4.0), dpi=DPI, layout="constrained")
+    a = fig.subplots()
+    a.grid(True, alpha=0.3)
+    a.plot(run.x_m, run.y_m, "k")
+    a.plot(run.x_m[0], run.y_m[0], "go", label="start")
+    a.plot(run.x_m[-1], run.y_m[-1], "rs", label="end")
+    span = max(1.0, float(np.max(np.abs(run.y_m))) * 1.5)
+    a.set(xlabel="x [m]", ylabel="y [m] (left positive)", ylim=(-span, span))
+    a.set_title(f"{title}: trajectory")
+    a.legend(fontsize=8)
+    figs["trajectory"] = fig
+    return figs
+
+
+def _missing(ax: Any) -> None:
+    ax.text(0.5, 0.5, "not recorded", ha="center", va="center", transform=ax.transAxes)
+
+
+def comparison_figure(entries: Sequence[RunEntry]) -> Figure:
+    fig = Figure(figsize=(10.0, 7.0), dpi=DPI, layout="constrained")
+    ax = fig.subplots(2, 2)
+    for a in ax.flat:
+        a.grid(True, alpha=0.3)
+    for e in entries:
+        r = e.series
+        ax[0, 0].plot(r.t_s, r.vx_mps * KMH_PER_MPS, label=e.name)
+        ax[0, 1].plot(r.t_s, np.max(r.slip[:, 2:], axis=1), label=e.name)
+        en = energy_in_j(r)
+        if en is not None:
+            ax[1, 0].plot(r.t_s, en / 1e3, label=e.name)
+        ax[1, 1].plot(r.x_m, r.y_m, label=e.name)
+    ax[0, 0].set(xlabel="time [s]", ylabel="vehicle speed [km/h]", title="speed")
+    ax[0, 1].set(
+        xlabel="time [s]", ylabel="max rear-wheel slip [-]", title="rear slip", ylim=(-0.05, 1.05)
+    )
+    ax[1, 0].set(xlabel="time [s]", ylabel="energy into the battery [kJ]", title="energy")
+    ax[1, 1].set(xlabel="x [m]", ylabel="y [m]", title="trajectory")
+    ax[0, 0].legend(fontsize=8)
+    return fig
+
+
+# ---------------------------------------------------------------------------------------------
+# table
+
+
+def _fmt(value: Any, scale: float, digits: int) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return f"{value * scale:.{digits}f}"
+
+
+def markdown_table(entries: Sequence[RunEntry]) -> str:
+    head = ["run", "scenario", "strategy", *(c[1] for c in TABLE_COLUMNS), "max slip fl/fr/rl/rr"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for e in entries:
+        m = e.metrics
+        cells = [e.name, str(m.get("scenario", "")), str(m.get("strategy", ""))]
+        cells += [_fmt(m.get(key), scale, digits) for key, _, scale, digits in TABLE_COLUMNS]
+        ms = m.get("max_slip") or {}
+        cells.append("/".join(_fmt(ms.get(w), 1.0, 2) for w in WHEELS))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summary_text(entries: Sequence[RunEntry]) -> str:
+    """A few sentences: shortest stop, most energy, locks; fit for a README."""
+
+    def best(key: str, pick: Any) -> RunEntry | None:
+        have = [e for e in entries if isinstance(e.metrics.get(key), int | float)]
+        return pick(have, key=lambda e: e.metrics[key]) if have else None
+
+    out = []
+    e = best("stopping_distance_m", min)
+    if e:
+        out.append(f"Shortest stop: **{e.name}**, {e.metrics['stopping_distance_m']:.2f} m.")
+    e = best("regen_energy_j", max)
+    if e:
+        out.append(
+            f"Most energy into the battery: **{e.name}**, "
+            f"{e.metrics['regen_energy_j'] / 1e3:.1f} kJ."
+        )
+    e = best("epsilon", max)
+    if e:
+        out.append(f"Best adhesion utilisation ε: **{e.name}**, {e.metrics['epsilon']:.3f}.")
+    negative = [e.name for e in entries if (e.metrics.get("regen_energy_j") or 0) < 0]
+    if negative:
+        out.append(
+            "The battery lost energy (the motor drove during ABS) in: " + ", ".join(negative) + "."
+        )
+    locked = [e.name for e in entries if (e.metrics.get("wheel_lock_s") or 0) > 0]
+    out.append(
+        "Wheel lock above 15 km/h in: " + ", ".join(locked) + "."
+        if locked
+        else "No wheel locked above 15 km/h in any run."
+    )
+    unstopped = [e.name for e in entries if e.metrics.get("stopped") is False]
+    if unstopped:
+        out.append("Not at standstill by the end of the run: " + ", ".join(unstopped) + ".")
+    return " ".join(out) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# report
+
+
+def _unique_names(names: Iterable[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for n in names:
+        k = seen.get(n, 0)
+        seen[n] = k + 1
+        out.append(n if k == 0 else f"{n}_{k + 1}")
+    return out
+
+
+def load_entries(sources: Sequence[str | Path | tuple[str, RunSeries]]) -> list[RunEntry]:
+    raw = []
+    for src in sources:
+        if isinstance(src, tuple):
+            name, series = src
+            raw.append((name, series, "in memory"))
+        else:
+            path = Path(src)
+            raw.append((path.stem, series_from_mcap(path), str(path)))
+    names = _unique_names(r[0] for r in raw)
+    return [
+        RunEntry(name, series, compute_metrics(series), source)
+        for name, (_, series, source) in zip(names, raw, strict=True)
+    ]
+
+
+def write_report(
+    sources: Sequence[str | Path | tuple[str, RunSeries]], out_dir: str | Path
+) -> ReportResult:
+    """Figures, report.md and metrics.json for ``sources`` (MCAP paths or (name, RunSeries))."""
+    if not sources:
+        raise ValueError("no runs to report")
+    entries = load_entries(sources)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    per_run_links = []
+    for e in entries:
+        title = f"{e.metrics.get('scenario') or e.name} / {e.metrics.get('strategy') or '?'}"
+        links = []
+        for key, fig in run_figures(e.series, title).items():
+            path = out / f"{e.name}_{key}.png"
+            fig.savefig(path)
+            figures.append(path)
+            links.append(f"[{key}]({path.name})")
+        per_run_links.append(f"- **{e.name}** ({e.source}): " + " · ".join(links))
+    comp = out / "comparison.png"
+    comparison_figure(entries).savefig(comp)
+    figures.append(comp)
+
+    notes = []
+    for e in entries:
+        for key, why in (e.metrics.get("notes") or {}).items():
+            notes.append(f"- {e.name}: `{key}` n/a: {why}")
+    md = [
+        "# ebus-abs run report",
+        "",
+        f"{len(entries)} run(s); ebus-abs {software_version()}. Units SI unless stated; "
+        "regen = net energy into the battery at its terminals (negative: the battery lost "
+        "energy); definitions in `ebus_sim/metrics.py`.",
+        "",
+        "## Summary",
+        "",
+        summary_text(entries),
+        "## Metrics",
+        "",
+        markdown_table(entries),
+        "![comparison](comparison.png)",
+        "",
+        "## Figures per run",
+        "",
+        *per_run_links,
+        "",
+    ]
+    if notes:
+        md += ["## Notes", "", *notes, ""]
+    report_md = out / "report.md"
+    report_md.write_text("\n".join(md), encoding="utf-8")
+    (out / "metrics.json").write_text(
+        json.dumps({e.name: e.metrics for e in entries}, indent=2, allow_nan=False) + "\n",
+        encoding="utf-8",
+    )
+    return ReportResult(report_md, figures, [e.name for e in entries])
+
+
+# ---------------------------------------------------------------------------------------------
+# ebus report
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``ebus report`` on an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "report",
+        help="figures and a comparison table from recordings",
+        description="Plot each recording (speeds, slip, torques, pressures, motor and battery, "
+        "energy, trajectory), compare them and write report.md with the metrics table.",
+    )
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE.mcap")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.set_defaults(func=run_report)
+    return p
+
+
+def run_report(args: argparse.Namespace) -> int:
+    res = write_report(args.files, args.out)
+    print(f"ebus report: {res.markdown} ({len(res.figures)} figures, {len(res.runs)} runs)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Standalone entry (``python -m ebus_sim.report F.mcap --out DIR``)."""
+    parser = argparse.ArgumentParser(prog="ebus")
+    sub = parser.add_subparsers(dest="command")
+    add_parser(sub)
+    args = parser.parse_args(["report", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return args.func(args)
+    except (McapFileError, ValueError, OSError) as exc:
+        print(f"ebus report: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Report: two small synthetic recordings give every figure and a table row per run."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ebus_sim.metrics import METRIC_KEYS
+from ebus_sim.report import FIGURES, TABLE_COLUMNS, write_report
+from ebus_sim.synth import constant_deceleration_run, write_run_mcap
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory):
+    d = tmp_path_factory.mktemp("runs")
+    a, b = d / "wet_proposed.mcap", d / "wet_no_abs.mcap"
+    write_run_mcap(a, constant_deceleration_run(v0_mps=50 / 3.6, strategy="proposed"))
+    write_run_mcap(
+        b,
+        constant_deceleration_run(
+            v0_mps=50 / 3.6,
+            decel_mps2=5.0,
+            lock_wheels=(0, 1, 2, 3),
+            abs_active=False,
+            strategy="no_abs",
+        ),
+    )
+    return a, b
+
+
+def test_report_has_every_figure_and_a_row_per_run(recordings, tmp_path):
+    res = write_report(recordings, tmp_path / "rep")
+    out = tmp_path / "rep"
+    assert res.runs == ["wet_proposed", "wet_no_abs"]
+    for run in res.runs:
+        for fig in FIGURES:
+            png = out / f"{run}_{fig}.png"
+            assert png.read_bytes()[:8] == PNG_MAGIC, png
+    assert (out / "comparison.png").read_bytes()[:8] == PNG_MAGIC
+    assert len(res.figures) == len(FIGURES) * 2 + 1
+
+    md = res.markdown.read_text()
+    table = [line for line in md.splitlines() if line.startswith("| ")]
+    assert len(table) == 1 + 2  # header + one row per run
+    header = table[0]
+    for _, title, _, _ in TABLE_COLUMNS:
+        assert title in header
+    rows = {line.split("|")[1].strip(): line for line in table[1:]}
+    assert set(rows) == {"wet_proposed", "wet_no_abs"}
+    assert "| proposed |" in rows["wet_proposed"] and "| no_abs |" in rows["wet_no_abs"]
+    # the summary names the run that stopped shorter and the one that locked its wheels
+    assert "Shortest stop: **wet_proposed**" in md
+    assert "Wheel lock above 15 km/h in: wet_no_abs." in md
+    for fig in FIGURES:  # every figure is linked
+        assert f"(wet_no_abs_{fig}.png)" in md
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics) == {"wet_proposed", "wet_no_abs"}
+    for m in metrics.values():
+        assert set(METRIC_KEYS) <= set(m)
+    assert metrics["wet_no_abs"]["wheel_lock_s"] > 1.0
+    assert metrics["wet_proposed"]["wheel_lock_s"] == 0.0
+
+
+def test_report_from_in_memory_runs(tmp_path):
+    run = constant_deceleration_run()
+    res = write_report([("batch_a", run), ("batch_a", run)], tmp_path)
+    assert res.runs == ["batch_a", "batch_a_2"]
+    assert (tmp_path / "batch_a_2_speeds.png").exists()
+
+
+def test_report_cli_refuses_a_missing_file_by_name(recordings, tmp_path):
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ebus_sim.report",
+            str(recordings[0]),
+            str(tmp_path / "nope.mcap"),
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2
+    assert "nope.mcap: no such file" in res.stderr and "Traceback" not in res.stderr
