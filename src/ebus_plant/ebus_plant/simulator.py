@@ -8,6 +8,7 @@ the run is over (standstill after braking, or duration_s).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -22,6 +23,13 @@ CYCLE_S = 0.01  # = ebus_msgs_py.topics.CYCLE_S (pure code does not import the R
 STEPS_PER_CYCLE = 10  # 1 kHz plant step
 STANDSTILL_MPS = 0.05  # speed below which the bus counts as stopped (assumed)
 STANDSTILL_HOLD_S = 0.5  # the run ends this long after standstill (assumed)
+
+
+BMS_POWER_STEP_KW = 4.0  # ebus.dbc: BMS_Status.MaxChargePower / MaxDischargePower scaling
+
+
+def _floor_step(value: float, step: float, maximum: float) -> float:
+    return min(max(math.floor(value / step) * step, 0.0), maximum)
 
 
 @dataclass(frozen=True)
@@ -111,6 +119,12 @@ class PlantSimulator:
             "SOC": min(max(sensors.soc_pct, 0.0), 100.0),
             "PackVoltage": min(max(sensors.pack_voltage_v, 0.0), 1000.0),
             "PackCurrent": min(max(sensors.pack_current_a, -800.0), 800.0),
-            "MaxChargePower": min(max(sensors.max_charge_power_w / 1000.0, 0.0), 500.0),
-            "MaxDischargePower": min(max(sensors.max_discharge_power_w / 1000.0, 0.0), 500.0),
+            # Power limits rounded DOWN to the signal's step: a limit is never reported higher
+            # than the battery allows (the DBC's encoding would round to nearest).
+            "MaxChargePower": _floor_step(
+                sensors.max_charge_power_w / 1000.0, BMS_POWER_STEP_KW, 500.0
+            ),
+            "MaxDischargePower": _floor_step(
+                sensors.max_discharge_power_w / 1000.0, BMS_POWER_STEP_KW, 500.0
+            ),
         }
