@@ -128,7 +128,7 @@ class EcuNode(Node):
         if self.mode == "realtime":
             self._t0 = time.monotonic()
             self._last_tick: float | None = None
-            self.create_timer(CYCLE_S, self._on_timer)
+            self._timer = self.create_timer(CYCLE_S, self._on_timer)
 
     # --- subclass interface -------------------------------------------------------------------
     def on_input(self, name: str, msg) -> None:
@@ -219,6 +219,12 @@ class EcuNode(Node):
         self.cycle = n + 1
         if n % DIAG_EVERY_CYCLES == 0:
             self._publish_diagnostics(t_ns)
+
+    def stop(self) -> None:
+        """Stop cycling (realtime: cancel the timer), e.g. when the run is over."""
+        timer = getattr(self, "_timer", None)
+        if timer is not None:
+            timer.cancel()
 
     def flush(self, timeout_s: float = 5.0) -> bool:
         """Wait until subscribers acknowledged everything this ECU published (before exit)."""

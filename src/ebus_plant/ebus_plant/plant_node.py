@@ -130,7 +130,7 @@ class PlantNode(Node):
             self._publish_cycle()  # cycle 0; transient-local QoS delivers it to late joiners
         else:
             self._publish_cycle()
-            self.create_timer(CYCLE_S, self._on_timer)
+            self._timer = self.create_timer(CYCLE_S, self._on_timer)
 
     def _apply(self, name: str, msg) -> None:
         try:
@@ -160,6 +160,8 @@ class PlantNode(Node):
     def _on_timer(self) -> None:
         if not self.done:
             self._advance()
+        if self.done:
+            self._timer.cancel()
 
     def _advance(self) -> None:
         """Every ECU has answered the cycle last published: end the run or integrate on."""

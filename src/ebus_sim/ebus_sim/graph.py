@@ -208,6 +208,9 @@ def run_in_process(
             show(plant.cycle * 0.01)
         wall = time.monotonic() - t0
         show(plant.cycle * 0.01, final=True)
+        for n in nodes.values():
+            if hasattr(n, "stop"):
+                n.stop()  # realtime ECUs would otherwise go on cycling on their timers
         if recorder is not None:
             _drain_recorder(executor, recorder, plant.cycle + 1, mode)
         diags = {
