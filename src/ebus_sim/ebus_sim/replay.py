@@ -1,11 +1,13 @@
 """Replay a recording onto its topics: feed a recorded run to a node under test.
 
-``ebus replay F.mcap [--rate R] [--loop] [--topics ...] [--start S] [--clock] [--delay S]``
-publishes the recorded CDR bytes as they are (no decode, no re-encode) on their topics, at
-their log times scaled by 1 / R. Before the first message it waits until every subscriber
-present in the graph at start is matched by the replayer's publishers (or ``--delay S``
-more), and it publishes reliably with a deep history, so a recorder or a node under test
-started first gets every message. ``--clock`` publishes /clock at each new log time (the
+``ebus replay F.mcap [--rate R] [--loop] [--topics ...] [--start S] [--clock] [--delay S]
+[--wait-node NODE...]`` publishes the recorded CDR bytes as they are (no decode, no re-encode)
+on their topics, at their log times scaled by 1 / R. Before the first message it gives
+discovery `SETTLE_S`, then waits until every subscriber present in the graph is matched by the
+replayer's publishers (``--wait-node``: and until the named nodes, e.g. the node under test,
+are discovered with their subscriptions, which does not depend on discovery speed), then
+``--delay S`` more; it publishes reliably with a deep history, so a recorder or a node under
+test started first gets every message. ``--clock`` publishes /clock at each new log time (the
 recorded /clock, if any, is then not replayed). A truncated file replays what is readable and
 says where it stopped; only a file with nothing readable is an error.
 
@@ -33,6 +35,7 @@ from ebus_msgs_py.io import ns_to_stamp
 from ebus_sim.mcap_io import McapFileError, ReadReport, iter_messages
 
 MIN_DEPTH = 1000  # replay publishers keep this many samples for slow readers
+SETTLE_S = 1.0  # CLI: discovery time before "the subscribers present at start" are counted
 
 
 def replay_qos(name: str) -> QoSProfile:
@@ -187,17 +190,38 @@ class Replayer(Node):
                 out[name] = (matched, present)
         return out
 
+    def nodes_ready(self, names: Iterable[str]) -> bool:
+        """True when every node in ``names`` is in the graph with at least one subscription on
+        a replayed topic (its endpoints are discovered, so `unmatched` then covers them)."""
+        found = {n: ns for n, ns in self.get_node_names_and_namespaces()}
+        for name in names:
+            if name not in found:
+                return False
+            subs = self.get_subscriber_names_and_types_by_node(name, found[name])
+            if not any(topic in self.publishers_by_topic for topic, _ in subs):
+                return False
+        return True
+
     def wait_for_subscribers(
-        self, executor: Any = None, settle_s: float = 0.0, stop: Callable[[], bool] | None = None
+        self,
+        executor: Any = None,
+        settle_s: float = 0.0,
+        stop: Callable[[], bool] | None = None,
+        wait_nodes: Sequence[str] = (),
     ) -> bool:
-        """Wait (at least ``settle_s`` for discovery) until every subscriber present is matched,
-        at most ``match_timeout_s``; then ``delay_s`` more. Returns whether all matched."""
+        """Wait (at least ``settle_s`` for discovery, and until the ``wait_nodes`` are in the
+        graph) until every subscriber present is matched, at most ``match_timeout_s``; then
+        ``delay_s`` more. Returns whether all matched."""
         start = time.monotonic()
         ok = False
         while time.monotonic() - start < self.match_timeout_s:
             if stop is not None and stop():
                 return False
-            if time.monotonic() - start >= settle_s and not self.unmatched():
+            if (
+                time.monotonic() - start >= settle_s
+                and self.nodes_ready(wait_nodes)
+                and not self.unmatched()
+            ):
                 ok = True
                 break
             self._wait(executor, 0.01)
@@ -214,12 +238,15 @@ class Replayer(Node):
         stop: Callable[[], bool] | None = None,
         max_loops: int | None = None,
         settle_s: float = 0.0,
+        wait_nodes: Sequence[str] = (),
+        wait: bool = True,
     ) -> ReplayStats:
-        """Wait for subscribers, then publish every message on time; loops if ``loop``
-        (``max_loops`` bounds it). With an ``executor`` it is spun while waiting and after
+        """Wait for subscribers (unless not ``wait``), then publish every message on time; loops
+        if ``loop`` (``max_loops`` bounds it). With an ``executor`` it is spun while waiting and after
         each message (in-process subscribers keep up)."""
         stats = ReplayStats(published=dict.fromkeys(self.publishers_by_topic, 0))
-        stats.matched = self.wait_for_subscribers(executor, settle_s, stop)
+        if wait:
+            stats.matched = self.wait_for_subscribers(executor, settle_s, stop, wait_nodes)
         wall0 = time.monotonic()
         offsets = playback_offsets_s([i.log_time_ns for i in self.items], self.rate)
         from rosgraph_msgs.msg import Clock
@@ -279,6 +306,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="S",
         help="longest wait for the subscribers present at start (default 5)",
     )
+    p.add_argument(
+        "--wait-node",
+        nargs="+",
+        default=[],
+        metavar="NODE",
+        help="do not start before these nodes (e.g. the node under test) are discovered and "
+        "matched; an error if they are not within --match-timeout",
+    )
     p.set_defaults(func=run_replay)
     return p
 
@@ -319,7 +354,17 @@ def run_replay(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-        stats = replayer.play(executor, stop=lambda: stop["flag"], settle_s=0.5)
+        matched = replayer.wait_for_subscribers(
+            executor, SETTLE_S, lambda: stop["flag"], args.wait_node
+        )
+        if not matched and args.wait_node and not stop["flag"]:
+            missing = [n for n in args.wait_node if not replayer.nodes_ready([n])]
+            raise McapFileError(
+                f"--wait-node: {missing or args.wait_node} not discovered and matched within "
+                f"{args.match_timeout:g} s; nothing replayed"
+            )
+        stats = replayer.play(executor, stop=lambda: stop["flag"], wait=False)
+        stats.matched = matched
         if not stats.matched:
             print(
                 f"ebus replay: warning: not every subscriber matched: {replayer.unmatched()}",
