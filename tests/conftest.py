@@ -1,43 +1,20 @@
 """Shared fixtures: ROS isolation per test process and per test, and spin helpers.
 
-Each pytest process reserves its own ROS_DOMAIN_ID (a lock file per ID, so parallel processes,
-such as pytest-xdist workers or two CI jobs, never share one) and restricts discovery to
+Each pytest process reserves its own ROS_DOMAIN_ID (ebus_sim.domains: a lock file per ID, so
+parallel processes, such as pytest-xdist workers, two CI jobs or an `ebus run` beside the tests,
+never share one) and restricts discovery to
 localhost. Every node test gets a fresh rclpy Context and an executor bound to it.
 """
 
 from __future__ import annotations
 
-import fcntl
 import os
-import tempfile
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import pytest
 
-_LOCK_DIR = Path(tempfile.gettempdir()) / "ebus_abs_domains"
-_DOMAIN_RANGE = range(110, 230)  # valid single-host ROS 2 domain IDs, clear of the default 0
-_lock_handle = None
-
-
-def reserve_domain_id() -> int:
-    """Reserve a ROS domain ID for this process; held until the process exits."""
-    global _lock_handle
-    _LOCK_DIR.mkdir(exist_ok=True)
-    start = os.getpid() % len(_DOMAIN_RANGE)
-    for i in range(len(_DOMAIN_RANGE)):
-        domain = _DOMAIN_RANGE[(start + i) % len(_DOMAIN_RANGE)]
-        fh = open(_LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 (held for process life)
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.close()
-            continue
-        _lock_handle = fh
-        return domain
-    raise RuntimeError("no free ROS domain ID for this test process")
-
+from ebus_sim.domains import reserve_domain_id
 
 DOMAIN_ID = reserve_domain_id()
 os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)

@@ -82,9 +82,11 @@ def _hop_latency_us(executor_cls: type, round_trips: int) -> float:
     from rclpy.node import Node
 
     from ebus_msgs_py.topics import CAN_BCU, CAN_MCU
+    from ebus_sim.domains import release, reserve_domain_id
 
+    domain = reserve_domain_id()
     ctx = Context()
-    rclpy.init(context=ctx)
+    rclpy.init(context=ctx, domain_id=domain)
     ex = executor_cls(context=ctx)
     a, b = Node("bench_a", context=ctx), Node("bench_b", context=ctx)
     ex.add_node(a)
@@ -121,6 +123,7 @@ def _hop_latency_us(executor_cls: type, round_trips: int) -> float:
             n.destroy_node()
         ex.shutdown()
         rclpy.try_shutdown(context=ctx)
+        release(domain)
 
 
 def hop_latency_us(round_trips: int = 2000) -> dict[str, float]:

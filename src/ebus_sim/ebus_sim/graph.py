@@ -229,11 +229,9 @@ def run_in_process(
         rclpy.try_shutdown(context=ctx)
 
 
-def record_command(out: Path, metadata: Mapping[str, str]) -> list[str]:
+def record_command(out: Path, metadata_file: Path, lockstep: bool) -> list[str]:
     """The recorder process of a multi-process run (`ebus record`), with the run's metadata."""
-    meta = Path(tempfile.mkstemp(prefix="ebus_meta_", suffix=".json")[1])
-    meta.write_text(json.dumps(dict(metadata)))
-    return [
+    cmd = [
         sys.executable,
         "-m",
         "ebus_sim.recorder",
@@ -241,33 +239,25 @@ def record_command(out: Path, metadata: Mapping[str, str]) -> list[str]:
         str(out),
         "--force",
         "--metadata",
-        str(meta),
+        str(metadata_file),
     ]
+    return [*cmd, "--lockstep"] if lockstep else cmd
 
 
-def lockstep_recorder(out: Path, metadata: Mapping[str, str], context) -> Any:
-    """The MCAP recorder of a lockstep run: CAN cycles logged at their cycle's simulated time.
-
-    CAN data carry no time stamp; in lockstep the k-th message on a CAN topic is its sender's
-    cycle k (lockstep.py), so its log time is k * CYCLE_NS exactly, whatever order the
-    executor delivers topics in. (Stamped topics are logged at their header stamp.)
-    """
-    from ebus_msgs_py.topics import CYCLE_NS
-    from ebus_sim.recorder import Recorder
-
-    class LockstepRecorder(Recorder):
-        def _callback(self, row):
-            if row.kind != "can":
-                return super()._callback(row)
-            write, name, k = self.writer.write, row.name, [0]
-
-            def on_can(data: bytes) -> None:
-                write(name, data, k[0] * CYCLE_NS)
-                k[0] += 1
-
-            return on_can
-
-    return LockstepRecorder(out, metadata=metadata, context=context)
+def _start_recorder(cmd: list[str], env: Mapping[str, str]) -> subprocess.Popen:
+    """Start the recorder process and wait until it has subscribed (its ready line)."""
+    proc = subprocess.Popen(cmd, env=dict(env), stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    lines = []
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append(line)
+        if "recording" in line:
+            return proc
+    proc.kill()
+    raise GraphError("the recorder did not start: " + "".join(lines[-5:]).strip())
 
 
 def _drain_recorder(executor, recorder, cycles: int, mode: str) -> None:
@@ -298,13 +288,14 @@ def run_processes(
     scenario: Scenario,
     strategy: str,
     mode: str,
-    record_cmd: list[str] | None = None,
+    record_to: Path | None = None,
+    metadata: Mapping[str, str] | None = None,
     progress: bool = False,
     env: Mapping[str, str] | None = None,
     timeout_s: float = 600.0,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> GraphRun:
-    """Run every node in its own OS process; ``record_cmd`` starts a recorder process first.
+    """Run every node in its own OS process; ``record_to`` starts a recorder process first.
 
     The plant process exits at the end of the run; the ECUs and the recorder are then stopped
     with SIGINT (the recorder closes its file).
@@ -314,8 +305,11 @@ def run_processes(
     run_env = dict(os.environ if env is None else env)
     with tempfile.TemporaryDirectory(prefix="ebus_run_") as tmp:
         try:
-            if record_cmd:
-                procs["recorder"] = subprocess.Popen(record_cmd, env=run_env)
+            if record_to is not None:
+                meta = Path(tmp) / "metadata.json"
+                meta.write_text(json.dumps(dict(metadata or {})))
+                cmd = record_command(Path(record_to), meta, mode == "lockstep")
+                procs["recorder"] = _start_recorder(cmd, run_env)
             for node in ("bcu", "mcu", "vcu", "plant"):
                 pf = Path(tmp) / f"{node}.yaml"
                 write_params_file(pf, node, params[node])

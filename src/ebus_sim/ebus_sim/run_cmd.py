@@ -51,7 +51,7 @@ def run_scenario(
     processes: bool = False,
     engine: str = "graph",
     progress: bool = False,
-    domain_id: int | None = None,
+    domain_id: int | None = None,  # None: a private domain reserved for this run
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> RunOutcome:
     """Run one scenario and return its metrics (and the MCAP path when recorded)."""
@@ -75,10 +75,14 @@ def run_scenario(
             False,
             res.series,
         )
-    from ebus_sim.graph import lockstep_recorder, record_command, run_in_process, run_processes
+    from ebus_sim.domains import isolated_env, release, reserve_domain_id
+    from ebus_sim.graph import run_in_process, run_processes
     from ebus_sim.metrics import compute_metrics, series_from_mcap
     from ebus_sim.recorder import Recorder
 
+    own_domain = domain_id is None
+    if own_domain:  # a private domain: no cross-talk with other runs or tests on this machine
+        domain_id = reserve_domain_id()
     tmpdir = None
     if out is None:
         tmpdir = tempfile.TemporaryDirectory(prefix="ebus_run_")
@@ -97,7 +101,9 @@ def run_scenario(
                 scenario,
                 strategy,
                 mode,
-                record_cmd=record_command(out_path, metadata),
+                record_to=out_path,
+                metadata=metadata,
+                env=isolated_env(domain_id),
                 progress=progress,
                 overrides=overrides,
             )
@@ -106,10 +112,8 @@ def run_scenario(
                 scenario,
                 strategy,
                 mode,
-                recorder_factory=lambda ctx: (
-                    lockstep_recorder(out_path, metadata, ctx)
-                    if mode == "lockstep"
-                    else Recorder(out_path, metadata=metadata, context=ctx)
+                recorder_factory=lambda ctx: Recorder(
+                    out_path, metadata=metadata, lockstep=mode == "lockstep", context=ctx
                 ),
                 progress=progress,
                 domain_id=domain_id,
@@ -133,6 +137,8 @@ def run_scenario(
     finally:
         if tmpdir is not None:
             tmpdir.cleanup()
+        if own_domain:
+            release(domain_id)
 
 
 def summary(o: RunOutcome) -> str:
