@@ -191,3 +191,16 @@ def _plain_run(t, v, x) -> RunSeries:
         pedal=np.ones_like(t),
         steer_rad=z,
     )
+
+
+def test_metrics_from_a_cut_recording_use_the_readable_part(tmp_path):
+    run = constant_deceleration_run(v0_mps=V0, decel_mps2=A)
+    path = tmp_path / "run.mcap"
+    write_run_mcap(path, run)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    series = series_from_mcap(cut)
+    assert 2 <= series.t_s.size < run.t_s.size
+    np.testing.assert_allclose(series.vx_mps, run.vx_mps[: series.t_s.size], rtol=1e-12)
+    m = compute_metrics(series)
+    assert set(METRIC_KEYS) <= set(m)

@@ -141,7 +141,10 @@ def wait_matched(executor, spin, pubs, proc) -> None:
     assert ok and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else ""
 
 
-def test_record_cli_sigterm_closes_the_file_with_every_message(executor, spin, talker, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_record_cli_stop_signal_closes_the_file_with_every_message(
+    executor, spin, talker, tmp_path, sig
+):
     n = 1000
     out = tmp_path / "cli.mcap"
     proc = start_recorder(out, CLI_ROWS)
@@ -150,7 +153,7 @@ def test_record_cli_sigterm_closes_the_file_with_every_message(executor, spin, t
         wait_matched(executor, spin, pubs, proc)
         for start in range(0, n, BATCH):
             publish_acked(pubs, CLI_ROWS, start, BATCH)
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(sig)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:

@@ -259,9 +259,17 @@ def run_record(args: argparse.Namespace) -> int:
             flush=True,
         )
         end = time.monotonic() + args.duration if args.duration else None
+        tty = sys.stderr.isatty()
+        shown = time.monotonic()
         while not stop["flag"] and (end is None or time.monotonic() < end):
             executor.spin_once(timeout_sec=0.1)
-        drain(executor, recorder)
+            if tty and time.monotonic() - shown > 1.0:
+                shown = time.monotonic()
+                print(f"\r  {recorder.total} messages", end="", file=sys.stderr, flush=True)
+        if tty:
+            print(file=sys.stderr)
+        # What DDS already holds is written; a graph still publishing delays the stop <= 3 s.
+        drain(executor, recorder, quiet_s=0.3, max_s=3.0)
     finally:
         if recorder is not None:
             counts = recorder.counts
