@@ -19,6 +19,8 @@ from ebus_sim.mcap_io import (
     message_definition,
     read_messages,
     read_report,
+    rosbags_topic_summary,
+    topic_summary,
 )
 from ebus_sim.synth import sample_message
 
@@ -106,6 +108,7 @@ def test_two_independent_readers_agree(all_topics_file):
             if conn.topic == T.PLANT_ODOM.name:
                 odom_x.append(r.deserialize(raw, conn.msgtype).pose.pose.position.x)
     assert {k: (len(v), v[0], v[-1]) for k, v in theirs.items()} == ours
+    assert topic_summary(all_topics_file) == rosbags_topic_summary(all_topics_file) == ours
     assert odom_x == [m.decoded.pose.pose.position.x for m in msgs[T.PLANT_ODOM.name]]
 
 

@@ -632,3 +632,29 @@ def header_stamp_ns(data: bytes) -> int:
     endian = "<" if data[1] == 1 else ">"
     sec, nsec = struct.unpack_from(endian + "iI", data, 4)
     return sec * 1_000_000_000 + nsec
+
+
+def topic_summary(path: str | os.PathLike) -> dict[str, tuple[int, int, int]]:
+    """{topic: (message count, first log time ns, last log time ns)} by this module's reader."""
+    first: dict[str, int] = {}
+    last: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    for m in iter_messages(path, decode=False):
+        first.setdefault(m.topic, m.log_time_ns)
+        last[m.topic] = m.log_time_ns
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    return {t: (counts[t], first[t], last[t]) for t in counts}
+
+
+def rosbags_topic_summary(path: str | os.PathLike) -> dict[str, tuple[int, int, int]]:
+    """The same summary by an independent reader: rosbags' AnyReader with the ROS 2 Jazzy
+    typestore, deserialising every message (so a schema or CDR problem raises)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    times: dict[str, list[int]] = {}
+    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t_ns, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            times.setdefault(conn.topic, []).append(t_ns)
+    return {t: (len(v), v[0], v[-1]) for t, v in times.items()}
