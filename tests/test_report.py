@@ -91,3 +91,12 @@ def test_report_cli_refuses_a_missing_file_by_name(recordings, tmp_path):
     )
     assert res.returncode == 2
     assert "nope.mcap: no such file" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_report_flags_a_cut_recording(recordings, tmp_path):
+    cut = tmp_path / "cut.mcap"
+    data = recordings[0].read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    res = write_report([cut], tmp_path / "r")
+    md = res.markdown.read_text()
+    assert "TRUNCATED" in md and "| cut |" in md

@@ -365,9 +365,10 @@ class _Joint:
     effort: list[list[float]] = field(default_factory=list)
 
 
-def series_from_mcap(path: str | os.PathLike) -> RunSeries:
+def series_from_mcap(path: str | os.PathLike, report: Any = None) -> RunSeries:
     """Build a `RunSeries` from a recording's ground truth; raises McapFileError naming what is
-    missing. Reads a truncated file up to its last complete chunk."""
+    missing. Reads a truncated file up to its last complete chunk; pass a
+    `mcap_io.ReadReport` as ``report`` to learn whether it was cut."""
     from ebus_msgs_py import topics as T
     from ebus_msgs_py.can import matrix, unpack_can_frames
     from ebus_sim.mcap_io import McapFileError, ReadReport, ebus_metadata, iter_messages
@@ -381,7 +382,7 @@ def series_from_mcap(path: str | os.PathLike) -> RunSeries:
         T.IO_PEDAL,
         T.CAN_BCU,
     ]
-    rep = ReadReport(str(path))
+    rep = report if report is not None else ReadReport(str(path))
     odom_t: list[int] = []
     odom: list[tuple[float, float, float, float]] = []
     joints: dict[str, _Joint] = {t.name: _Joint() for t in wanted}

@@ -28,7 +28,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ebus_msgs_py.topics import WHEELS
-from ebus_sim.mcap_io import McapFileError, software_version
+from ebus_sim.mcap_io import McapFileError, ReadReport, software_version
 from ebus_sim.metrics import RunSeries, compute_metrics, series_from_mcap
 
 FIGURES = ("speeds", "slip", "torques", "pressures", "motor_power", "energy", "trajectory")
@@ -328,7 +328,10 @@ def load_entries(sources: Sequence[str | Path | tuple[str, RunSeries]]) -> list[
             raw.append((name, series, "in memory"))
         else:
             path = Path(src)
-            raw.append((path.stem, series_from_mcap(path), str(path)))
+            rep = ReadReport(str(path))
+            series = series_from_mcap(path, rep)
+            source = str(path) if rep.complete else f"{path}, TRUNCATED: {rep.describe()}"
+            raw.append((path.stem, series, source))
     names = _unique_names(r[0] for r in raw)
     return [
         RunEntry(name, series, compute_metrics(series), source)
