@@ -97,9 +97,36 @@ def test_two_lockstep_runs_are_identical_message_by_message(short_run, tmp_path)
 def test_graph_and_batch_engine_give_the_same_numbers(short_run):
     o, _ = short_run
     b = run_scenario(SHORT, "proposed", engine="batch")
-    for key in ("stopping_distance_m", "stopping_time_s", "mfdd_mps2", "regen_energy_j",
-                "wheel_lock_s", "yaw_rate_max_rps"):
+    for key in (
+        "stopping_distance_m",
+        "stopping_time_s",
+        "mfdd_mps2",
+        "regen_energy_j",
+        "wheel_lock_s",
+        "yaw_rate_max_rps",
+    ):
         ga, ba = o.metrics[key], b.metrics[key]
         assert (ga is None and ba is None) or math.isclose(ga, ba, rel_tol=1e-9, abs_tol=1e-9), key
     np.testing.assert_array_equal(o.series.vx_mps, b.series.vx_mps)
     np.testing.assert_array_equal(o.series.brake_torque_nm, b.series.brake_torque_nm)
+
+
+def test_one_process_per_node_gives_the_same_run(short_run, tmp_path):
+    """`--processes`: five OS processes over DDS on localhost, the same lockstep protocol."""
+    o, first = short_run
+    path = tmp_path / "processes.mcap"
+    p = run_scenario(SHORT, "proposed", out=path, processes=True)
+    for key in METRIC_KEYS:
+        assert p.metrics[key] == o.metrics[key], key
+    a, b = decoded(first), decoded(path)
+    for topic in ("/plant/odom", "/plant/wheels", "/io/valve_cmd", "/can/bcu_tx"):
+        assert [t for t, _ in a[topic]] == [t for t, _ in b[topic]], topic
+        assert [as_plain(m) for _, m in a[topic]] == [as_plain(m) for _, m in b[topic]], topic
+
+
+def test_realtime_mode_runs_on_the_wall_clock(tmp_path):
+    o = run_scenario(SHORT, "proposed", out=tmp_path / "rt.mcap", mode="realtime")
+    assert o.series.vx_mps[-1] < 0.1
+    assert o.metrics["wheel_lock_s"] <= 0.1
+    # paced like a HIL rig: wall time follows simulated time
+    assert o.wall_s >= 0.9 * o.sim_s

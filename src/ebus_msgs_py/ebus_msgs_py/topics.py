@@ -107,11 +107,12 @@ TOPIC_TABLE: tuple[Topic, ...] = (
         "rosgraph_msgs/msg/Clock",
         "clock",
         "plant",
-        ("bcu", "mcu", "vcu"),
+        (),
         _R,
         "s (sim time)",
         "clock",
-        "Simulated time, one tick per cycle (lockstep and sim-time modes).",
+        "Simulated time, one tick per cycle, for tools and nodes run with use_sim_time (the ECUs "
+        "take their cycle time from their input stamps).",
     ),
     # --- CAN: one topic per transmitting ECU
     Topic(

@@ -61,6 +61,7 @@ PUBLISHED = (
     CAN_BMS,
 )
 COMMANDS = (IO_VALVE_CMD, IO_MOTOR_TORQUE_CMD)
+START_TIMEOUT_S = 30.0  # wall time to wait for the graph's subscribers before starting anyway
 
 
 _TYPES = {
@@ -106,6 +107,9 @@ class PlantNode(Node):
             "sensor_faults": json.loads(param("sensor_faults", "[]", "sensor_stuck faults")),
         }
         soc = param("soc_init", 0.6, "initial battery state of charge, 0..1 (assumed)")
+        self.expect_recorders = param(
+            "expect_recorders", 0, "recorders that must have subscribed before the run starts"
+        )
         faults = parse_frame_faults(param("can_faults", "", "frame faults on the BMS frames"))
         params = declare_plant_parameters(self)
         self.sim = PlantSimulator(params, scenario, soc)
@@ -127,9 +131,35 @@ class PlantNode(Node):
             # The plant waits for the two ECUs that drive its I/O lines; the VCU (CAN only) is
             # held in step by its consumers, which wait for its CAN cycles (lockstep.py).
             self.gate = CycleGate([t.name for t in COMMANDS], [], can_lag=0)
-            self._publish_cycle()  # cycle 0; transient-local QoS delivers it to late joiners
-        else:
-            self._publish_cycle()
+        # Start once every subscriber the table names (plus the recorders the runner announces)
+        # has matched: a run can be shorter than discovery across processes, and a recorder
+        # that matched after the plant exited would have nothing (transient-local history only
+        # helps while the publisher lives).
+        self._expected = {
+            t.name: len(t.subscribers) + self.expect_recorders for t in PUBLISHED if t is not CLOCK
+        }
+        self._start_wall = time.monotonic()
+        self._timer = None
+        self._start_timer = self.create_timer(0.01, self._try_start)
+
+    def _try_start(self) -> None:
+        missing = {
+            n: (self.pubs[n].get_subscription_count(), k)
+            for n, k in self._expected.items()
+            if self.pubs[n].get_subscription_count() < k
+        }
+        waited = time.monotonic() - self._start_wall
+        if missing and waited < START_TIMEOUT_S:
+            return
+        if missing:
+            self.get_logger().warning(
+                f"starting after {waited:.0f} s without every subscriber "
+                f"(have, expected): {missing}"
+            )
+        self._start_timer.cancel()
+        self.wall_start = time.monotonic()
+        self._publish_cycle()  # cycle 0
+        if self.mode == "realtime":
             self._timer = self.create_timer(CYCLE_S, self._on_timer)
 
     def _apply(self, name: str, msg) -> None:
@@ -160,7 +190,7 @@ class PlantNode(Node):
     def _on_timer(self) -> None:
         if not self.done:
             self._advance()
-        if self.done:
+        if self.done and self._timer is not None:
             self._timer.cancel()
 
     def _advance(self) -> None:
