@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass
 
 from ebus_bcu.params import BcuParams
+from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 
-VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST = 1, 0, -1  # = ebus_msgs_py.topics (rclpy-free copy)
 CRITICAL_RATIO = 0.528  # critical pressure ratio of air (gamma = 1.4)
 
 

@@ -34,15 +34,18 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-WHEELS = ("fl", "fr", "rl", "rr")
-PRESSURE_CHANNELS = (*WHEELS, "foot_valve")
-MOTOR_CHANNEL = ("motor",)
-DRIVER_CHANNELS = ("pedal", "steer")
-VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST = 1, 0, -1
-
-# The per-cycle rate of all cyclic topics: the ECU / lockstep cycle.
-CYCLE_S = 0.01
-CYCLE_NS = 10_000_000
+from ebus_msgs_py.constants import (  # noqa: F401 (re-exported: the contract in one place)
+    CYCLE_NS,
+    CYCLE_S,
+    DRIVER_CHANNELS,
+    MOTOR_CHANNEL,
+    POWERTRAIN_FIELDS,
+    PRESSURE_CHANNELS,
+    VALVE_EXHAUST,
+    VALVE_HOLD,
+    VALVE_INFLATE,
+    WHEELS,
+)
 
 #: Reliable, transient-local, keep-last 200: nothing is lost between live nodes or to a recorder,
 #: and a subscriber that matches late (discovery takes 0.1-0.5 s across processes) still gets the
@@ -56,7 +59,7 @@ QOS_DATA = QoSProfile(
 #: /clock publisher: reliable so a lockstep follower sees every tick; best-effort readers match.
 QOS_CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=200,  # a reliable keep-last writer holds only `depth` unacknowledged samples
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -309,28 +312,6 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     ),
 )
 
-#: Names (with units) of /plant/powertrain channels, in order. Signs: motor torque and power
-#: positive = driving; battery current and power positive = DISCHARGE (out of the battery,
-#: power = V * I at the terminals); regen_energy_j cumulative charge energy at the terminals
-#: (>= 0, gross); battery_terminal_energy_j = integral V * I dt (positive = net discharge), so
-#: the net energy recovered is its negative; mu_peak_* the road's peak friction under each wheel.
-POWERTRAIN_FIELDS = (
-    "motor_torque_nm",
-    "motor_speed_rad_s",
-    "motor_power_w",
-    "battery_soc",
-    "battery_voltage_v",
-    "battery_current_a",
-    "battery_power_w",
-    "regen_energy_j",
-    "battery_terminal_energy_j",
-    "pedal",
-    "steer_rad",
-    "mu_peak_fl",
-    "mu_peak_fr",
-    "mu_peak_rl",
-    "mu_peak_rr",
-)
 
 TOPICS: dict[str, Topic] = {t.name: t for t in TOPIC_TABLE}
 

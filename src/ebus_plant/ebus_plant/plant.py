@@ -37,8 +37,7 @@ Models (DESIGN section 4):
 
 Sign conventions: wheel brake torque positive = braking; motor shaft torque positive = driving,
 negative = regenerative; tyre F_x positive = braking; current positive = discharge. Pressures
-are gauge. Wheel order (fl, fr, rl, rr) = ebus_msgs_py.topics.WHEELS (tests check it; topics.py
-imports rclpy, so pure code cannot import it). Valve commands: +1 inflate, 0 hold, -1 exhaust
+are gauge. Wheel order (fl, fr, rl, rr) = ebus_msgs_py.constants.WHEELS. Valve commands: +1 inflate, 0 hold, -1 exhaust
 (= VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST).
 
 Dead time: the line is a buffer of round(brake.line_dead_time_s / dt_s) past foot-valve pressures
@@ -56,12 +55,14 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
+
 from .params import PlantParams
 from .road import Road
 
 Quad = tuple[float, float, float, float]
 
-INFLATE, HOLD, EXHAUST = 1, 0, -1
+INFLATE, HOLD, EXHAUST = VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST
 
 # builds a PlantState without the Python-level NamedTuple __new__ (a C call; hot path only)
 _new_state = tuple.__new__

@@ -13,13 +13,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+from ebus_msgs_py.constants import CYCLE_S
 from ebus_plant.driver import Driver
 from ebus_plant.params import PlantParams
 from ebus_plant.plant import PlantInputs, Sensors, Truth, initial_state, sense, step, truth
 from ebus_plant.road import road_from_spec
 
 WHEEL_INDEX = {"fl": 0, "fr": 1, "rl": 2, "rr": 3}
-CYCLE_S = 0.01  # = ebus_msgs_py.topics.CYCLE_S (pure code does not import the ROS contract)
 STEPS_PER_CYCLE = 10  # 1 kHz plant step
 STANDSTILL_MPS = 0.05  # speed below which the bus counts as stopped (assumed)
 STANDSTILL_HOLD_S = 0.5  # the run ends this long after standstill (assumed)

@@ -1,0 +1,39 @@
+"""Contract constants that pure code needs too: wheel order, channel names, valve codes, the
+bus cycle, the powertrain fields. No rclpy import here (topics.py, which needs rclpy.qos,
+re-exports all of these), so the pure models and control laws import them from this module.
+"""
+
+from __future__ import annotations
+
+WHEELS = ("fl", "fr", "rl", "rr")
+PRESSURE_CHANNELS = (*WHEELS, "foot_valve")
+MOTOR_CHANNEL = ("motor",)
+DRIVER_CHANNELS = ("pedal", "steer")
+VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST = 1, 0, -1
+
+# The per-cycle rate of all cyclic topics: the ECU / lockstep cycle.
+CYCLE_S = 0.01
+CYCLE_NS = 10_000_000
+
+#: Names (with units) of /plant/powertrain channels, in order. Signs: motor torque and power
+#: positive = driving; battery current and power positive = DISCHARGE (out of the battery,
+#: power = V * I at the terminals); regen_energy_j cumulative charge energy at the terminals
+#: (>= 0, gross); battery_terminal_energy_j = integral V * I dt (positive = net discharge), so
+#: the net energy recovered is its negative; mu_peak_* the road's peak friction under each wheel.
+POWERTRAIN_FIELDS = (
+    "motor_torque_nm",
+    "motor_speed_rad_s",
+    "motor_power_w",
+    "battery_soc",
+    "battery_voltage_v",
+    "battery_current_a",
+    "battery_power_w",
+    "regen_energy_j",
+    "battery_terminal_energy_j",
+    "pedal",
+    "steer_rad",
+    "mu_peak_fl",
+    "mu_peak_fr",
+    "mu_peak_rl",
+    "mu_peak_rr",
+)
