@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import DOMAIN_ID
-from ebus_msgs_py.topics import DIAGNOSTICS, TOPIC_TABLE
+from ebus_msgs_py.topics import CLOCK, DIAGNOSTICS, TOPIC_TABLE
 from ebus_sim.metrics import METRIC_KEYS
 from ebus_sim.run_cmd import run_scenario
 
@@ -60,7 +60,7 @@ def test_end_to_end_the_bus_stops_and_everything_is_recorded(short_run):
     msgs = decoded(path)
     for t in TOPIC_TABLE:
         assert msgs.get(t.name), f"no message on {t.name}"
-    n_cycles = len(msgs["/clock"] if "/clock" in msgs else [])
+    n_cycles = len(msgs[CLOCK.name])
     for t in TOPIC_TABLE:
         if t.rate_hz == 100:
             assert len(msgs[t.name]) == n_cycles, t.name  # one per cycle, none lost
