@@ -16,6 +16,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 
 from ebus_msgs_py.canbus import CanTransmitter
 from ebus_msgs_py.ecu_node import cycle_of_stamp, parse_frame_faults
@@ -121,6 +122,7 @@ class PlantNode(Node):
         self.torque_cmd_nm = 0.0
         self.rejected_inputs = 0
         self.done = False
+        self.finished = Future()  # completes when the run is over (for spin_until_future_complete)
         self.cycle = 0
         self.wall_start = time.monotonic()
         for t in COMMANDS:
@@ -198,6 +200,7 @@ class PlantNode(Node):
         if self.sim.finished():
             self.done = True
             self.wall_done = time.monotonic()
+            self.finished.set_result(self.cycle)
             return
         if self.cycle == 0:  # every ECU is up: the run proper starts
             self.wall_first = time.monotonic()

@@ -197,7 +197,9 @@ def run_in_process(
         t0 = time.monotonic()
         last_cycle, last_change = -1, t0
         while not plant.done:
-            executor.spin_once(timeout_sec=0.05)
+            # the executor's own loop until the run ends (far less Python per event than
+            # spin_once); it returns every 0.25 s for progress and the stall check
+            executor.spin_until_future_complete(plant.finished, timeout_sec=0.25)
             now = time.monotonic()
             if plant.cycle != last_cycle:
                 last_cycle, last_change = plant.cycle, now
@@ -207,7 +209,7 @@ def run_in_process(
                     f"{', '.join(plant.waiting_for()) or 'nothing'}"
                 )
             show(plant.cycle * 0.01)
-        wall = time.monotonic() - t0
+        wall = time.monotonic() - max(t0, plant.wall_start)  # from cycle 0 on
         show(plant.cycle * 0.01, final=True)
         for n in nodes.values():
             if hasattr(n, "stop"):

@@ -52,8 +52,13 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         executor = EventsExecutor()  # ~20 us a hop (SingleThreadedExecutor: ~300 us)
         executor.add_node(node)
-        while not stop["flag"] and not getattr(node, "done", False):
-            executor.spin_once(timeout_sec=0.05)
+        # The executor's own loop (far less Python per event than spin_once), back every
+        # 0.25 s to look at the stop flag; the plant's future completes at the end of its run.
+        from rclpy.task import Future
+
+        until = getattr(node, "finished", None) or Future()
+        while not stop["flag"] and not until.done():
+            executor.spin_until_future_complete(until, timeout_sec=0.25)
         node.flush()
         if hasattr(node, "run_timing"):  # the plant reports its stepping time to the runner
             print(json.dumps(node.run_timing()), flush=True)
