@@ -78,7 +78,9 @@ class PlantSimulator:
         s = self.state
         if s.pedal > 0:
             self._braked = True
-        if self._braked and abs(s.vx_mps) < STANDSTILL_MPS:
+        # a spinning bus (split mu without ABS) can pass vx = 0 while still sliding sideways
+        moving = math.hypot(s.vx_mps, s.vy_mps) >= STANDSTILL_MPS or abs(s.yaw_rate_rps) > 0.01
+        if self._braked and not moving:
             if self._stopped_since is None:
                 self._stopped_since = self.t_s
         else:
