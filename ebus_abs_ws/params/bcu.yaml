@@ -59,7 +59,7 @@ bcu:
     abs_exit_s: 0.3                         # assumed: driver demand below the ABS torque for 300 ms
     abs_min_speed_mps: 2.5                  # assumed: ABS off below 9 km/h (UN R13 checks lock above 15 km/h; slip is ill-conditioned near standstill)
     # --- rule-based pneumatic ABS (friction_only)
-    rb_release_slip: 0.15                   # assumed: conventional ABS slip threshold
+    rb_release_slip: 0.2                    # assumed: conventional ABS slip threshold (0.15 over-released with the quick-release 8 mm exhaust: epsilon < 0.75 unladen)
     rb_decel_margin_mps2: 4.0               # assumed: -a threshold, relative to the body decel
     rb_reaccel_mps2: 3.0                    # assumed: +a threshold that ends the post-release hold
     rb_pulse_inflate_s: 0.01                # assumed: one-cycle reapply pulses
@@ -70,7 +70,7 @@ bcu:
     valve_switch_s: 0.003                   # assumed: ABS modulator solenoid switching time (3 ms)
     valve_min_pulse_s: 0.01                 # assumed: one cycle; shorter pulses are not reproducible
     valve_inflate_rate_1_s: 2.8             # bench calibration on the plant chamber: choked fill ~25 kPa per 10 ms at 8 bar supply
-    valve_exhaust_tau_s: 0.26               # bench calibration on the plant chamber: absolute pressure -3.8 % per 10 ms
+    valve_exhaust_tau_s: 0.089              # bench calibration on the plant chamber (8 mm exhaust, choked): absolute pressure x0.894 per 10 ms
     atmospheric_pressure_pa: 101325.0       # standard atmosphere
     pressure_deadband_pa: 5000.0            # assumed: 0.05 bar, above the pressure sensor noise
     # --- regenerative braking

@@ -34,7 +34,7 @@ plant:
       chamber_volume_m3: 0.001             # assumed: type 24 chamber at mid stroke plus hose, ~1 L
       valve_discharge_coefficient: 0.8     # assumed: sharp-edged valve seat
       valve_inflate_area_m2: 1.26e-05      # assumed: 4 mm equivalent diameter modulator inlet
-      valve_exhaust_area_m2: 1.77e-05      # assumed: 4.75 mm equivalent diameter exhaust
+      valve_exhaust_area_m2: 5.03e-05      # assumed: 8 mm equivalent exhaust of an ABS modulator (quick release: 8 -> 1 bar in ~0.13 s; 4.75 mm gave 0.37 s and let wheels lock at a high-to-low mu step)
       air_gas_constant_j_kg_k: 287.05      # dry air
       air_heat_capacity_ratio: 1.4         # dry air
       air_temperature_k: 293.15            # assumed: 20 C supply air
