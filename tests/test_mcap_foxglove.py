@@ -18,7 +18,10 @@ from ebus_msgs_py import topics as T
 from ebus_sim.mcap_io import McapWriter
 from ebus_sim.synth import sample_message
 
-TOOL = os.environ.get("EBUS_FOXGLOVE_DECODE")
+# scripts/test.sh installs it into .venv/foxglove-decode (and exports this variable)
+TOOL = os.environ.get("EBUS_FOXGLOVE_DECODE") or str(
+    Path(__file__).resolve().parents[1] / ".venv" / "foxglove-decode"
+)
 
 pytestmark = pytest.mark.skipif(
     not TOOL or shutil.which("node") is None or not (Path(TOOL or ".") / "node_modules").is_dir(),
