@@ -59,10 +59,6 @@ class FakeEcus:
             node.create_subscription(
                 t.msg_class, t.relative, lambda m, n=t.name: self.on_msg(n, m), t.qos_profile
             )
-            # it plays every ECU, so it subscribes as each one the table names (the plant
-            # starts once they all matched)
-            for _ in t.subscribers[1:]:
-                node.create_subscription(t.msg_class, t.relative, lambda m: None, t.qos_profile)
 
     def on_msg(self, name, msg):
         self.got[name].append(msg)

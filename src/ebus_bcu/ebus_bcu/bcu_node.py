@@ -10,12 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
-
 from ebus_bcu.app import DEENERGISED, BcuApp, BcuIoInputs
 from ebus_bcu.params import BcuParams, ParameterError, default_params_path, load_bcu_params
-from ebus_msgs_py.ecu_node import EcuNode
+from ebus_msgs_py.ecu_node import EcuNode, run_node
 from ebus_msgs_py.io import InputError, finite, joint_state, read_joint
 from ebus_msgs_py.topics import (
     CYCLE_S,
@@ -83,14 +80,8 @@ class BcuNode(EcuNode):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BcuNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(BcuNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -8,17 +8,9 @@ declared with its range.
 
 from __future__ import annotations
 
-import dataclasses
-from pathlib import Path
-
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
-from rclpy.parameter import Parameter
-
 from ebus_mcu.app import DEENERGISED, McuApp, McuIoInputs
 from ebus_mcu.mcu import default_params_path, load_mcu_params, parameter_specs
-from ebus_msgs_py.ecu_node import EcuNode
+from ebus_msgs_py.ecu_node import EcuNode, run_node
 from ebus_msgs_py.io import joint_state, read_joint
 from ebus_msgs_py.topics import CYCLE_S, IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
 
@@ -26,7 +18,9 @@ from ebus_msgs_py.topics import CYCLE_S, IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CH
 class McuNode(EcuNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("mcu", "MCU", (IO_MOTOR,), (IO_MOTOR_TORQUE_CMD,), **kwargs)
-        values = declare_calibration(self, load_mcu_params, default_params_path())
+        values = self.declare_calibration_specs(
+            parameter_specs(), load_mcu_params, default_params_path()
+        )
         params = load_mcu_params(values)
         if params.cycle_s != CYCLE_S:  # the rate limits are per cycle of this node's timer
             raise ValueError(f"mcu: cycle_s = {params.cycle_s} s, the graph runs at {CYCLE_S} s")
@@ -54,40 +48,8 @@ class McuNode(EcuNode):
         return super().diagnostic_values() | self.app.counters()
 
 
-def declare_calibration(node: EcuNode, load, source_tree_file) -> dict:
-    """Declare every calibration parameter read-only, with its range and unit.
-
-    Defaults come from the source tree's ebus_abs_ws/params file when it is there; an installed
-    package (colcon) has no such file, so there every value must come from --params-file
-    (declared typed without a value; a missing one is refused by the loader, naming it).
-    """
-    specs = parameter_specs()
-    ranges = {k: (s["min"], s["max"]) for k, s in specs.items()}
-    docs = {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()}
-    if Path(source_tree_file).is_file():
-        return node.declare_calibration(dataclasses.asdict(load(source_tree_file)), ranges, docs)
-    values = {}
-    for name, (lo, hi) in ranges.items():
-        desc = ParameterDescriptor(description=docs[name], read_only=True)
-        desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-        p = node.declare_parameter(name, Parameter.Type.DOUBLE, desc)
-        if p.type_ is not Parameter.Type.NOT_SET:
-            values[name] = p.value
-    return values
-
-
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = McuNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(McuNode, args)
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ from ebus_msgs_py.topics import CYCLE_NS, CYCLE_S, DIAGNOSTICS, Topic, can_topic
 
 MODES = ("lockstep", "realtime")
 DIAG_EVERY_CYCLES = 100
+START_TIMEOUT_S = 30.0  # wait_for_graph: start anyway (with a warning) after this long
 
 
 def parse_frame_faults(text: str) -> list[FrameFault]:
@@ -94,6 +95,23 @@ class EcuNode(Node):
                 read_only=True,
             ),
         ).value
+        self.wait_for_graph = self.declare_parameter(
+            "wait_for_graph",
+            False,
+            ParameterDescriptor(
+                description="publish nothing until every subscriber of the topic table (and "
+                "expect_recorders recorders) has matched (the graph runner sets it)",
+                read_only=True,
+            ),
+        ).value
+        self.expect_recorders = self.declare_parameter(
+            "expect_recorders",
+            0,
+            ParameterDescriptor(
+                description="with wait_for_graph: recorders that must have subscribed too",
+                read_only=True,
+            ),
+        ).value
         self.rx = CanReceiver(dbc_node)
         self.tx = CanTransmitter(dbc_node, parse_frame_faults(faults))
         self.can_inputs = tuple(can_topic_of(s) for s in self.rx.senders())
@@ -113,6 +131,15 @@ class EcuNode(Node):
             DIAGNOSTICS.msg_class, DIAGNOSTICS.relative, DIAGNOSTICS.qos_profile
         )
         self._sim_ns = 0  # realtime: latest simulator stamp seen on an /io input
+        # Publish nothing before every subscriber the table names (and the announced recorders)
+        # has matched: across processes discovery can take longer than a short run, and the
+        # n-th CAN message must be cycle n for every reader (lockstep.py).
+        self._expected = [(self.can_pub, len(own.subscribers))]
+        self._expected += [(self.io_pubs[t.name], len(t.subscribers)) for t in io_outputs]
+        self._matched = not self.wait_for_graph
+        self._match_start = time.monotonic()
+        if self.wait_for_graph:
+            self._match_timer = self.create_timer(0.01, self._check_matched)
         if self.mode == "lockstep":
             self.gate = CycleGate(
                 [t.name for t in self.io_inputs], [t.name for t in self.can_inputs], can_lag=1
@@ -166,7 +193,23 @@ class EcuNode(Node):
             self.counters["rejected_inputs"] += 1
             self.get_logger().warning(f"rejected input on {name}: {exc}", throttle_duration_sec=1.0)
 
+    def _check_matched(self) -> None:
+        extra = self.expect_recorders
+        matched = all(p.get_subscription_count() >= k + extra for p, k in self._expected)
+        matched = matched and self.diag_pub.get_subscription_count() >= extra
+        if matched or time.monotonic() - self._match_start > START_TIMEOUT_S:
+            if not matched:
+                self.get_logger().warning(
+                    f"starting after {START_TIMEOUT_S:.0f} s without every subscriber matched"
+                )
+            self._matched = True
+            self._match_timer.cancel()
+            if self.mode == "lockstep":
+                self._drain()
+
     def _drain(self) -> None:
+        if not self._matched:
+            return  # _check_matched drains once every reader is there
         while self.gate.ready():
             n, io, can = self.gate.take()
             t_ns = n * CYCLE_NS
@@ -177,6 +220,8 @@ class EcuNode(Node):
             self._run(n, t_ns)
 
     def _on_timer(self) -> None:
+        if not self._matched:
+            return
         now = time.monotonic()
         if self._last_tick is not None:
             period = now - self._last_tick
@@ -255,6 +300,38 @@ class EcuNode(Node):
         self.diag_pub.publish(arr)
 
     # --- parameters ----------------------------------------------------------------------------
+    def declare_calibration_specs(
+        self,
+        specs: Mapping[str, Mapping[str, object]],
+        load,
+        source_tree_file,
+    ) -> dict[str, object]:
+        """Declare the float calibration of ``specs`` ({name: {min, max, doc, unit}}) read-only.
+
+        Defaults come from the source tree's ebus_abs_ws/params file when it is there (``load``
+        reads it into a dataclass); an installed package (colcon) has no such file, so there
+        every value must come from --params-file (declared typed without a value; a missing one
+        is refused by the loader, naming it).
+        """
+        import dataclasses
+        from pathlib import Path
+
+        from rclpy.parameter import Parameter
+
+        ranges = {k: (s["min"], s["max"]) for k, s in specs.items()}
+        docs = {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()}
+        if Path(source_tree_file).is_file():
+            defaults = dataclasses.asdict(load(source_tree_file))
+            return self.declare_calibration(defaults, ranges, docs)
+        values = {}
+        for name, (lo, hi) in ranges.items():
+            desc = ParameterDescriptor(description=docs[name], read_only=True)
+            desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+            p = self.declare_parameter(name, Parameter.Type.DOUBLE, desc)
+            if p.type_ is not Parameter.Type.NOT_SET:
+                values[name] = p.value
+        return values
+
     def declare_calibration(
         self,
         defaults: Mapping[str, float | int | str | bool],
@@ -282,3 +359,24 @@ class EcuNode(Node):
                     ]
             out[name] = self.declare_parameter(name, default, desc).value
         return out
+
+
+def run_node(node_cls, args=None) -> None:
+    """The ``main()`` of an ECU node (STYLE: init, construct, spin, destroy, try_shutdown); it
+    flushes what the node published before it goes, so a recorder has every message."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_cls()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if rclpy.ok():
+                node.flush(timeout_s=2.0)
+            node.destroy_node()
+        rclpy.try_shutdown()

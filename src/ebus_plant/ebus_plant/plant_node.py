@@ -108,8 +108,13 @@ class PlantNode(Node):
             "sensor_faults": json.loads(param("sensor_faults", "[]", "sensor_stuck faults")),
         }
         soc = param("soc_init", 0.6, "initial battery state of charge, 0..1 (assumed)")
+        self.wait_for_graph = param(
+            "wait_for_graph",
+            False,
+            "start only once every subscriber of the topic table has matched (the runner sets it)",
+        )
         self.expect_recorders = param(
-            "expect_recorders", 0, "recorders that must have subscribed before the run starts"
+            "expect_recorders", 0, "with wait_for_graph: recorders that must have subscribed too"
         )
         faults = parse_frame_faults(param("can_faults", "", "frame faults on the BMS frames"))
         params = declare_plant_parameters(self)
@@ -133,12 +138,14 @@ class PlantNode(Node):
             # The plant waits for the two ECUs that drive its I/O lines; the VCU (CAN only) is
             # held in step by its consumers, which wait for its CAN cycles (lockstep.py).
             self.gate = CycleGate([t.name for t in COMMANDS], [], can_lag=0)
-        # Start once every subscriber the table names (plus the recorders the runner announces)
-        # has matched: a run can be shorter than discovery across processes, and a recorder
+        # With wait_for_graph (the runner's graphs), start once every subscriber the table names
+        # (plus the recorders the runner announces) has matched: a run can be shorter than discovery across processes, and a recorder
         # that matched after the plant exited would have nothing (transient-local history only
         # helps while the publisher lives).
         self._expected = {
-            t.name: len(t.subscribers) + self.expect_recorders for t in PUBLISHED if t is not CLOCK
+            t.name: len(t.subscribers) + self.expect_recorders
+            for t in PUBLISHED
+            if t is not CLOCK and self.wait_for_graph
         }
         self._start_wall = time.monotonic()
         self._timer = None

@@ -178,7 +178,9 @@ def run_in_process(
     from rclpy.experimental import EventsExecutor
 
     params = node_parameters(scenario, strategy, mode, overrides)
-    params["plant"]["expect_recorders"] = 1 if recorder_factory is not None else 0
+    for node in NODES:
+        params[node]["wait_for_graph"] = True
+        params[node]["expect_recorders"] = 1 if recorder_factory is not None else 0
     ctx = Context()
     kwargs = {"domain_id": domain_id} if domain_id is not None else {}
     rclpy.init(context=ctx, **kwargs)
@@ -304,7 +306,9 @@ def run_processes(
     with SIGINT (the recorder closes its file).
     """
     params = node_parameters(scenario, strategy, mode, overrides)
-    params["plant"]["expect_recorders"] = 1 if record_to is not None else 0
+    for node in NODES:
+        params[node]["wait_for_graph"] = True
+        params[node]["expect_recorders"] = 1 if record_to is not None else 0
     procs: dict[str, subprocess.Popen] = {}
     run_env = dict(os.environ if env is None else env)
     with tempfile.TemporaryDirectory(prefix="ebus_run_") as tmp:

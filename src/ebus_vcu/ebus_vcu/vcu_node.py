@@ -7,15 +7,7 @@ CAN topic. Calibration: ebus_abs_ws/params/vcu.yaml (``--params-file``), read-on
 
 from __future__ import annotations
 
-import dataclasses
-from pathlib import Path
-
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
-from rclpy.parameter import Parameter
-
-from ebus_msgs_py.ecu_node import EcuNode
+from ebus_msgs_py.ecu_node import EcuNode, run_node
 from ebus_msgs_py.io import read_joint
 from ebus_msgs_py.topics import DRIVER_CHANNELS, IO_PEDAL
 from ebus_vcu.app import VcuApp, VcuIoInputs
@@ -25,7 +17,9 @@ from ebus_vcu.vcu import default_params_path, load_vcu_params, parameter_specs
 class VcuNode(EcuNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("vcu", "VCU", (IO_PEDAL,), (), **kwargs)
-        values = declare_calibration(self, load_vcu_params, default_params_path())
+        values = self.declare_calibration_specs(
+            parameter_specs(), load_vcu_params, default_params_path()
+        )
         self.app = VcuApp(load_vcu_params(values))
         self.io: VcuIoInputs | None = None
 
@@ -43,40 +37,8 @@ class VcuNode(EcuNode):
         return super().diagnostic_values() | self.app.counters()
 
 
-def declare_calibration(node: EcuNode, load, source_tree_file) -> dict:
-    """Declare every calibration parameter read-only, with its range and unit.
-
-    Defaults come from the source tree's ebus_abs_ws/params file when it is there; an installed
-    package (colcon) has no such file, so there every value must come from --params-file
-    (declared typed without a value; a missing one is refused by the loader, naming it).
-    """
-    specs = parameter_specs()
-    ranges = {k: (s["min"], s["max"]) for k, s in specs.items()}
-    docs = {k: f"{s['doc']} [{s['unit']}]" for k, s in specs.items()}
-    if Path(source_tree_file).is_file():
-        return node.declare_calibration(dataclasses.asdict(load(source_tree_file)), ranges, docs)
-    values = {}
-    for name, (lo, hi) in ranges.items():
-        desc = ParameterDescriptor(description=docs[name], read_only=True)
-        desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-        p = node.declare_parameter(name, Parameter.Type.DOUBLE, desc)
-        if p.type_ is not Parameter.Type.NOT_SET:
-            values[name] = p.value
-    return values
-
-
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = VcuNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(VcuNode, args)
 
 
 if __name__ == "__main__":
