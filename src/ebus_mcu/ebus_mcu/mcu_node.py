@@ -14,6 +14,8 @@ from ebus_msgs_py.ecu_node import EcuNode, run_node
 from ebus_msgs_py.io import joint_state, read_joint
 from ebus_msgs_py.topics import CYCLE_S, IO_MOTOR, IO_MOTOR_TORQUE_CMD, MOTOR_CHANNEL
 
+STANDSTILL = McuIoInputs(0.0, 0.0)  # resolver speed, torque estimate before the first reading
+
 
 class McuNode(EcuNode):
     def __init__(self, **kwargs) -> None:
@@ -36,9 +38,10 @@ class McuNode(EcuNode):
         return {IO_MOTOR_TORQUE_CMD.name: joint_state(t_ns, MOTOR_CHANNEL, effort=[torque_nm])}
 
     def compute(self, n: int, t_ns: int):
-        if self.io is None:  # realtime start-up, no feedback yet: no torque, no status
-            return self._torque_msg(t_ns, DEENERGISED.torque_cmd_nm), {}
-        out, frames = self.app.cycle(n, t_ns, self.io, self.rx)
+        # Realtime start-up, no resolver reading yet: a real MCU reports its status from power-up
+        # on, so the MCU does too (at standstill); without it the BCU would start in fallback.
+        io = self.io if self.io is not None else STANDSTILL
+        out, frames = self.app.cycle(n, t_ns, io, self.rx)
         return self._torque_msg(t_ns, out.torque_cmd_nm), frames
 
     def deenergised_outputs(self, t_ns: int):

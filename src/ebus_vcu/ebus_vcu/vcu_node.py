@@ -13,6 +13,8 @@ from ebus_msgs_py.topics import DRIVER_CHANNELS, IO_PEDAL
 from ebus_vcu.app import VcuApp, VcuIoInputs
 from ebus_vcu.vcu import default_params_path, load_vcu_params, parameter_specs
 
+PEDAL_AT_REST = VcuIoInputs(0.0, 0.0)
+
 
 class VcuNode(EcuNode):
     def __init__(self, **kwargs) -> None:
@@ -28,9 +30,10 @@ class VcuNode(EcuNode):
         self.io = VcuIoInputs(pedal, steer)
 
     def compute(self, n: int, t_ns: int):
-        if self.io is None:  # realtime start-up, no pedal reading yet: send nothing
-            return {}, {}
-        _, frames = self.app.cycle(n, t_ns, self.io, self.rx)
+        # Realtime start-up, no pedal reading yet: a released pedal (the sensor's rest value),
+        # so the VCU's frames are on the bus from power-up on, as on a real bus.
+        io = self.io if self.io is not None else PEDAL_AT_REST
+        _, frames = self.app.cycle(n, t_ns, io, self.rx)
         return {}, frames
 
     def diagnostic_values(self) -> dict[str, float]:
