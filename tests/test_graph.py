@@ -130,3 +130,25 @@ def test_realtime_mode_runs_on_the_wall_clock(tmp_path):
     assert o.metrics["wheel_lock_s"] <= 0.1
     # paced like a HIL rig: wall time follows simulated time
     assert o.wall_s >= 0.9 * o.sim_s
+
+
+def test_graph_recording_reads_back_with_two_independent_readers(short_run):
+    """mcap-ros2-support's decoder and rosbags (Jazzy typestore) agree on every topic of a
+    real run: counts, first and last log times; the ebus metadata record is complete."""
+    from ebus_sim.mcap_io import ebus_metadata, rosbags_topic_summary, topic_summary
+
+    _, path = short_run
+    ours = topic_summary(path)
+    assert set(ours) == {t.name for t in TOPIC_TABLE}
+    assert ours == rosbags_topic_summary(path)
+    meta = ebus_metadata(path)
+    assert set(meta) >= {"scenario", "strategy", "parameters", "version"}
+    assert meta["strategy"] == "proposed"
+    assert "initial_speed_kmh: 40" in meta["scenario"]
+    params = (
+        meta["parameters"]
+        if isinstance(meta["parameters"], dict)
+        else __import__("json").loads(meta["parameters"])
+    )
+    assert params["bcu"]["strategy"] == "proposed"
+    assert "vehicle.mass_kg" in params["plant"]
