@@ -17,8 +17,6 @@ import time
 import can
 import pytest
 
-pytest.importorskip("ebus_bcu.bcu_node", reason="the BCU node is not built yet")
-
 from ebus_mcu.bench import BenchMcu
 from ebus_mcu.io_board import McuIoBoard
 from ebus_mcu.mcu import McuParams, load_mcu_params

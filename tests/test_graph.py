@@ -6,6 +6,7 @@ ROS domain (conftest) and localhost-only discovery.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -145,10 +146,7 @@ def test_graph_recording_reads_back_with_two_independent_readers(short_run):
     assert set(meta) >= {"scenario", "strategy", "parameters", "version"}
     assert meta["strategy"] == "proposed"
     assert "initial_speed_kmh: 40" in meta["scenario"]
-    params = (
-        meta["parameters"]
-        if isinstance(meta["parameters"], dict)
-        else __import__("json").loads(meta["parameters"])
-    )
+    params = meta["parameters"]
+    params = params if isinstance(params, dict) else json.loads(params)
     assert params["bcu"]["strategy"] == "proposed"
     assert "vehicle.mass_kg" in params["plant"]
