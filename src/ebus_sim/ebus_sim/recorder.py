@@ -300,16 +300,10 @@ def _read_metadata(path: Path) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Standalone entry (``python -m ebus_sim.recorder --out F.mcap``), same as ``ebus record``."""
-    parser = argparse.ArgumentParser(prog="ebus")
-    sub = parser.add_subparsers(dest="command")
-    add_parser(sub)
-    args = parser.parse_args(["record", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except (McapFileError, ValueError, OSError) as exc:
-        print(f"ebus record: error: {exc}", file=sys.stderr)
-        return 2
+    """Standalone entry (``python -m ebus_sim.recorder ...``): exactly ``ebus record ...``."""
+    from ebus_sim.cli import main as ebus_main
+
+    return ebus_main(["record", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

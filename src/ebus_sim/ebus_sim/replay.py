@@ -390,16 +390,10 @@ def run_replay(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Standalone entry (``python -m ebus_sim.replay F.mcap``), same as ``ebus replay``."""
-    parser = argparse.ArgumentParser(prog="ebus")
-    sub = parser.add_subparsers(dest="command")
-    add_parser(sub)
-    args = parser.parse_args(["replay", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except (McapFileError, ValueError, OSError) as exc:
-        print(f"ebus replay: error: {exc}", file=sys.stderr)
-        return 2
+    """Standalone entry (``python -m ebus_sim.replay ...``): exactly ``ebus replay ...``."""
+    from ebus_sim.cli import main as ebus_main
+
+    return ebus_main(["replay", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":
