@@ -150,3 +150,36 @@ def test_graph_recording_reads_back_with_two_independent_readers(short_run):
     params = params if isinstance(params, dict) else json.loads(params)
     assert params["bcu"]["strategy"] == "proposed"
     assert "vehicle.mass_kg" in params["plant"]
+
+
+def test_cli_run_writes_metrics_json_and_mcap(tmp_path):
+    import subprocess
+    import sys
+
+    metrics, out = tmp_path / "m.json", tmp_path / "run.mcap"
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ebus_sim.cli",
+            "run",
+            SHORT,
+            "--strategy",
+            "friction_only",
+            "--metrics",
+            str(metrics),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "stopping distance" in res.stdout
+    data = json.loads(metrics.read_text())
+    for key in METRIC_KEYS:
+        assert key in data, key
+    assert data["strategy"] == "friction_only"
+    assert data["scenario"] == SHORT
+    assert out.stat().st_size > 10_000
