@@ -299,16 +299,18 @@ def run_processes(
     env: Mapping[str, str] | None = None,
     timeout_s: float = 600.0,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    external_recorders: int = 0,
 ) -> GraphRun:
     """Run every node in its own OS process; ``record_to`` starts a recorder process first.
 
     The plant process exits at the end of the run; the ECUs and the recorder are then stopped
-    with SIGINT (the recorder closes its file).
+    with SIGINT (the recorder closes its file). ``external_recorders``: recorders started
+    elsewhere (`ebus record`) the nodes wait for before they publish.
     """
     params = node_parameters(scenario, strategy, mode, overrides)
     for node in NODES:
         params[node]["wait_for_graph"] = True
-        params[node]["expect_recorders"] = 1 if record_to is not None else 0
+        params[node]["expect_recorders"] = (1 if record_to is not None else 0) + external_recorders
     procs: dict[str, subprocess.Popen] = {}
     run_env = dict(os.environ if env is None else env)
     with tempfile.TemporaryDirectory(prefix="ebus_run_") as tmp:

@@ -224,11 +224,11 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     strategy = args.strategy or scenario.strategy
     print(
         f"ebus launch: plant, bcu, mcu, vcu as separate processes ({args.mode}); the graph "
-        f"ends with the run or on Ctrl-C. Record it with `ebus record --out F.mcap` started "
-        f"first in another terminal.",
+        f"ends with the run or on Ctrl-C. To record it, start `ebus record --out F.mcap` "
+        f"first in another terminal and pass --wait-recorders 1.",
         file=sys.stderr,
     )
-    res = run_processes(scenario, strategy, args.mode)
+    res = run_processes(scenario, strategy, args.mode, external_recorders=args.wait_recorders)
     print(f"ebus launch: run ended after {res.wall_s:.2f} s wall", file=sys.stderr)
     return 0
 
@@ -257,6 +257,13 @@ def add_parser(sub) -> None:
     p.add_argument("scenario")
     p.add_argument("--strategy", choices=STRATEGIES)
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="realtime")
+    p.add_argument(
+        "--wait-recorders",
+        type=int,
+        default=0,
+        metavar="N",
+        help="start only once N recorders (`ebus record`, started first) subscribed",
+    )
     p.set_defaults(func=_cmd_launch)
     p = sub.add_parser("demo", help="the default demo: one stop with every strategy + report")
     p.add_argument("--scenario", default=DEMO_SCENARIO)
