@@ -173,6 +173,7 @@ class BcuState:
     links_seen: bool = False  # MCU and VCU were valid at least once (start-up is not a fault)
     pid_integral: float = 0.0
     pid_prev_error: float = 0.0
+    gma_s: float = 0.0  # time since a front wheel entered ABS (yaw-moment build-up delay)
     regen_only_entry_wheel_nm: float = 0.0  # per rear wheel regen share frozen at ABS entry
     cycles: int = 0
 
@@ -383,6 +384,7 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     motor = state.motor_request_nm
     request_mode = REQUEST_NONE
     pid_integral, pid_prev = state.pid_integral, state.pid_prev_error
+    gma_s = state.gma_s
     regen_entry = state.regen_only_entry_wheel_nm
     regen_inhibit = state.regen_inhibit and braking
 
@@ -476,6 +478,16 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
         else:
             for i in (0, 1):
                 target_nm[i] = tsf[i] + bias[i] + t_dy[i] if abs_active[i] else demand[i]
+            # yaw-moment build-up delay (GMA) on the steered axle: once a front wheel is in
+            # ABS, the other front wheel's torque may exceed it by a difference that grows at
+            # gma_rate_nm_per_s, so a split-mu yaw moment builds slowly enough for the driver
+            if p.gma_rate_nm_per_s > 0.0 and (abs_active[0] or abs_active[1]):
+                gma_s += dt
+                low = min(target_nm[0], target_nm[1])
+                for i in (0, 1):
+                    target_nm[i] = min(target_nm[i], low + p.gma_rate_nm_per_s * gma_s)
+            else:
+                gma_s = 0.0
 
         rear_abs = [i for i in REAR if abs_active[i]]
         if strategy == "regen_only":
@@ -600,6 +612,7 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
         links_seen=links_seen,
         pid_integral=pid_integral,
         pid_prev_error=pid_prev,
+        gma_s=gma_s,
         regen_only_entry_wheel_nm=regen_entry,
         cycles=state.cycles + 1,
     )

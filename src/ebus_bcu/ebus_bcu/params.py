@@ -184,6 +184,13 @@ class BcuParams:
     bias_adapt_tau_s: float = _p(
         "time constant of the adaptive de-bias of T_steady (0 = off)", 0.0, 10.0
     )
+    # --- yaw-moment build-up delay on the front axle (proposed, proposed_plus)
+    gma_rate_nm_per_s: float = _p(
+        "rate at which the front left/right brake torque difference may grow once a front "
+        "wheel is in ABS (0 = off)",
+        0.0,
+        1e6,
+    )
     # --- fail-safe
     mcu_recovery_s: float = _p(
         "valid MCU status needed to leave the fallback (outside ABS)", 0.0, 100.0

@@ -1,0 +1,29 @@
+"""Yaw-moment build-up delay (GMA) on split mu, on the full plant (batch engine: the graph's
+numbers): the yaw moment builds slowly enough for the driver, braking stays above R13's floor,
+and uniform roads are untouched."""
+
+from __future__ import annotations
+
+from ebus_plant.road import SURFACES
+from ebus_sim.batch import run_batch
+from ebus_sim.scenario import load
+
+OFF = {"bcu": {"gma_rate_nm_per_s": 0.0}}
+
+
+def test_gma_halves_the_yaw_rate_on_split_mu_and_keeps_r13_braking():
+    scenario, _ = load("split_mu_50_laden")  # dry left, ice right, no steering correction
+    with_gma = run_batch(scenario, "proposed")
+    without = run_batch(scenario, "proposed", overrides=OFF)
+    assert with_gma.metrics["yaw_rate_max_rps"] < 0.5 * without.metrics["yaw_rate_max_rps"] + 0.1
+    assert with_gma.metrics["yaw_rate_max_rps"] < without.metrics["yaw_rate_max_rps"]
+    k_low, k_high = SURFACES["ice"].mu_peak, SURFACES["dry_asphalt"].mu_peak
+    assert with_gma.metrics["z_al"] >= 0.75 * (4 * k_low + k_high) / 5  # UN R13 5.3.4
+    assert with_gma.metrics["wheel_lock_s"] <= 0.1
+
+
+def test_gma_leaves_a_uniform_road_alone():
+    scenario, _ = load("dry_asphalt_50_laden")
+    a = run_batch(scenario, "proposed")
+    b = run_batch(scenario, "proposed", overrides=OFF)
+    assert abs(a.metrics["stopping_distance_m"] - b.metrics["stopping_distance_m"]) < 0.05
