@@ -39,12 +39,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from ebus_msgs_py.calibration import ParameterError, load_params, spec
+from ebus_msgs_py.calibration import parameter_specs as calibration_specs
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.e2e import E2EStatus
 
@@ -62,34 +62,26 @@ _ENUM_SIGNALS = ("RequestMode", "Strategy", "AbsActive")
 _RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
 
-class ParameterError(ValueError):
-    """A parameter set cannot be used: names the key and the reason."""
-
-
-def _p(unit: str, lo: float, hi: float, doc: str) -> Any:
-    return field(metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
-
-
 @dataclass(frozen=True)
 class McuParams:
     """MCU calibration. Every value comes from ebus_abs_ws/params/mcu.yaml (unit in the name)."""
 
-    max_torque_nm: float = _p("N m", 1.0, 4000.0, "Motor peak shaft torque below base speed")
-    max_power_w: float = _p("W", 1e3, 1e6, "Motor peak mechanical power above base speed")
-    regen_fade_full_rad_s: float = _p(
+    max_torque_nm: float = spec("N m", 1.0, 4000.0, "Motor peak shaft torque below base speed")
+    max_power_w: float = spec("W", 1e3, 1e6, "Motor peak mechanical power above base speed")
+    regen_fade_full_rad_s: float = spec(
         "rad/s", 0.0, 500.0, "Motor speed above which the full regen envelope is available"
     )
-    regen_fade_zero_rad_s: float = _p(
+    regen_fade_zero_rad_s: float = spec(
         "rad/s", 0.0, 500.0, "Motor speed at and below which regen torque is zero"
     )
-    efficiency: float = _p("1", 0.5, 1.0, "Motor + inverter efficiency (constant)")
-    torque_rate_nm_per_s: float = _p(
+    efficiency: float = spec("1", 0.5, 1.0, "Motor + inverter efficiency (constant)")
+    torque_rate_nm_per_s: float = spec(
         "N m/s", 1e3, 1e7, "Slew limit of the torque command while the request is valid"
     )
-    fault_ramp_nm_per_s: float = _p(
+    fault_ramp_nm_per_s: float = spec(
         "N m/s", 1e3, 1e7, "Ramp-down rate of the torque command on a lost or invalid request"
     )
-    cycle_s: float = _p("s", 1e-3, 0.1, "MCU task period (the DBC cycle of MCU_Status)")
+    cycle_s: float = spec("s", 1e-3, 0.1, "MCU task period (the DBC cycle of MCU_Status)")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -108,42 +100,6 @@ class McuParams:
     @property
     def base_speed_rad_s(self) -> float:
         return self.max_power_w / self.max_torque_nm
-
-
-def load_params(cls: type, node: str, source: str | Path | Mapping[str, Any]) -> Any:
-    """Build the frozen params ``cls`` from a --params-file YAML path or a mapping.
-
-    Accepts ``{node: {ros__parameters: {...}}}`` or the flat ``{...}``; every field is required
-    and unknown keys are refused, naming the key.
-    """
-    if isinstance(source, str | Path):
-        try:
-            data = yaml.safe_load(Path(source).read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ParameterError(f"{source}: {exc}") from exc
-    else:
-        data = source
-    if isinstance(data, Mapping) and node in data:
-        data = data[node]
-        if not isinstance(data, Mapping) or "ros__parameters" not in data:
-            raise ParameterError(f"{node}: expected a 'ros__parameters' mapping")
-        data = data["ros__parameters"]
-    if not isinstance(data, Mapping):
-        raise ParameterError(f"{node}: parameters must be a mapping, got {type(data).__name__}")
-    names = [f.name for f in fields(cls)]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise ParameterError(f"{node}: unknown parameter(s) {unknown}; known: {names}")
-    missing = [n for n in names if n not in data]
-    if missing:
-        raise ParameterError(f"{node}: missing parameter(s) {missing}")
-    values = {}
-    for n in names:
-        v = data[n]
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise ParameterError(f"{node}.{n}: expected a number, got {v!r}")
-        values[n] = float(v)
-    return cls(**values)
 
 
 def load_mcu_params(source: str | Path | Mapping[str, Any]) -> McuParams:
@@ -373,4 +329,4 @@ def default_params_path() -> Path:
 
 def parameter_specs() -> dict[str, dict[str, Any]]:
     """Parameter name -> {unit, min, max, doc} (for ROS ParameterDescriptors)."""
-    return {f.name: dict(f.metadata) for f in fields(McuParams)}
+    return calibration_specs(McuParams)

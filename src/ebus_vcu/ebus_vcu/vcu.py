@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from ebus_msgs_py.calibration import ParameterError, load_params, spec
+from ebus_msgs_py.calibration import parameter_specs as calibration_specs
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.e2e import E2EStatus
 
@@ -46,30 +46,22 @@ _KMH = 3.6
 _RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 
 
-class ParameterError(ValueError):
-    """A parameter set cannot be used: names the key and the reason."""
-
-
-def _p(unit: str, lo: float, hi: float, doc: str) -> Any:
-    return field(metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
-
-
 @dataclass(frozen=True)
 class VcuParams:
     """VCU calibration. Every value comes from ebus_abs_ws/params/vcu.yaml (unit in the name)."""
 
-    pedal_deadband: float = _p("1", 0.0, 0.5, "Pedal travel below which there is no demand")
-    pedal_saturation: float = _p("1", 0.05, 1.0, "Pedal travel at which the demand saturates")
-    pedal_curve_exponent: float = _p("1", 0.5, 3.0, "Progression of the pedal curve (1 linear)")
-    max_decel_mps2: float = _p("m/s^2", 0.5, 10.0, "Demanded deceleration at saturation")
-    standstill_speed_mps: float = _p("m/s", 0.0, 5.0, "Road speed below which: standstill")
-    standstill_motor_speed_rad_s: float = _p(
+    pedal_deadband: float = spec("1", 0.0, 0.5, "Pedal travel below which there is no demand")
+    pedal_saturation: float = spec("1", 0.05, 1.0, "Pedal travel at which the demand saturates")
+    pedal_curve_exponent: float = spec("1", 0.5, 3.0, "Progression of the pedal curve (1 linear)")
+    max_decel_mps2: float = spec("m/s^2", 0.5, 10.0, "Demanded deceleration at saturation")
+    standstill_speed_mps: float = spec("m/s", 0.0, 5.0, "Road speed below which: standstill")
+    standstill_motor_speed_rad_s: float = spec(
         "rad/s", 0.0, 100.0, "Motor speed below which: standstill (when the BCU speed is invalid)"
     )
-    regen_torque_max_nm: float = _p("N m", 0.0, 4000.0, "Largest regen torque ever granted")
-    regen_power_max_w: float = _p("W", 0.0, 5e5, "Largest regen electrical power ever granted")
-    soc_derate_start_pct: float = _p("%", 0.0, 100.0, "SOC above which the allowance shrinks")
-    soc_full_pct: float = _p("%", 0.0, 100.0, "SOC at and above which the allowance is zero")
+    regen_torque_max_nm: float = spec("N m", 0.0, 4000.0, "Largest regen torque ever granted")
+    regen_power_max_w: float = spec("W", 0.0, 5e5, "Largest regen electrical power ever granted")
+    soc_derate_start_pct: float = spec("%", 0.0, 100.0, "SOC above which the allowance shrinks")
+    soc_full_pct: float = spec("%", 0.0, 100.0, "SOC at and above which the allowance is zero")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -90,31 +82,7 @@ def load_vcu_params(source: str | Path | Mapping[str, Any]) -> VcuParams:
 
     Every field is required; unknown keys are refused; errors name the key.
     """
-    if isinstance(source, str | Path):
-        try:
-            data = yaml.safe_load(Path(source).read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ParameterError(f"{source}: {exc}") from exc
-    else:
-        data = source
-    if isinstance(data, Mapping) and "vcu" in data:
-        data = data["vcu"]
-        if not isinstance(data, Mapping) or "ros__parameters" not in data:
-            raise ParameterError("vcu: expected a 'ros__parameters' mapping")
-        data = data["ros__parameters"]
-    if not isinstance(data, Mapping):
-        raise ParameterError(f"vcu: parameters must be a mapping, got {type(data).__name__}")
-    names = [f.name for f in fields(VcuParams)]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise ParameterError(f"vcu: unknown parameter(s) {unknown}; known: {names}")
-    missing = [n for n in names if n not in data]
-    if missing:
-        raise ParameterError(f"vcu: missing parameter(s) {missing}")
-    for n in names:
-        if isinstance(data[n], bool) or not isinstance(data[n], int | float):
-            raise ParameterError(f"vcu.{n}: expected a number, got {data[n]!r}")
-    return VcuParams(**{n: float(data[n]) for n in names})
+    return load_params(VcuParams, "vcu", source)
 
 
 @dataclass(frozen=True)
@@ -252,4 +220,4 @@ def default_params_path() -> Path:
 
 def parameter_specs() -> dict[str, dict[str, Any]]:
     """Parameter name -> {unit, min, max, doc} (for ROS ParameterDescriptors)."""
-    return {f.name: dict(f.metadata) for f in fields(VcuParams)}
+    return calibration_specs(VcuParams)
