@@ -153,7 +153,6 @@ class EcuNode(Node):
                 t.msg_class, t.relative, lambda m, name=t.name: self._on_can(name, m), t.qos_profile
             )
         if self.mode == "realtime":
-            self._t0 = time.monotonic()
             self._last_tick: float | None = None
             self._timer = self.create_timer(CYCLE_S, self._on_timer)
 
@@ -184,7 +183,7 @@ class EcuNode(Node):
             self.gate.put_can(name, msg)
             self._drain()
         else:
-            self.rx.receive(msg.data, self._wall_ns())
+            self.rx.receive(msg.data, self._rx_clock_ns())
 
     def _accept(self, name: str, msg) -> None:
         try:
@@ -231,12 +230,17 @@ class EcuNode(Node):
                 self.counters["deadline_misses"] += 1
         self._last_tick = now
         # Outputs carry the simulator's time base (like a HIL I/O board stamping with the rig's
-        # clock), so a recording's log times agree; E2E timeouts run on this ECU's own clock.
-        self._run(self.cycle, self._sim_ns, self._wall_ns())
+        # clock), so a recording's log times agree; E2E timeouts run on this ECU's own cycles.
+        self._run(self.cycle, self._sim_ns, self._rx_clock_ns())
 
-    def _wall_ns(self) -> int:
-        """Realtime mode's one time base (frames received, timeouts, cycles): ns since start."""
-        return round((time.monotonic() - self._t0) * 1e9)
+    def _rx_clock_ns(self) -> int:
+        """Realtime E2E time base: this ECU's own cycle count (AUTOSAR E2E counts check calls).
+
+        A frame is "missed" when this ECU ran its cycles without it, never because this ECU
+        itself was held up (a Python process can stall for tens of ms under load: with wall
+        time that alone would time out every stream and latch the BCU's fallback).
+        """
+        return self.cycle * CYCLE_NS
 
     def dead(self, t_ns: int) -> bool:
         return self.stop_at_s >= 0 and t_ns >= self.stop_at_s * 1e9
