@@ -345,7 +345,7 @@ def markdown_table() -> str:
     ]
     for t in TOPIC_TABLE:
         q = t.qos_profile
-        qos = f"{q.reliability.name.lower()}, depth {q.depth}"
+        qos = f"{q.reliability.name.lower()}, {q.durability.name.lower()}, depth {q.depth}"
         subs = ", ".join(t.subscribers) or "(none: ground truth / tools)"
         rows.append(
             f"| `{t.name}` | {t.type} | {t.kind} | {t.publisher} | {subs} | {t.rate_hz:g} "
