@@ -396,6 +396,21 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
         axle = min(rear_demand, -shaft_lo * p.driveline_ratio)
         return max(axle, 0.0) / 2.0
 
+    def rule_based_wheel(i: int) -> None:
+        """One cycle of the conventional pneumatic ABS on wheel i (friction_only, regen_only)."""
+        rb_phase[i], rb_timer[i], direct[i] = rule_based_abs(
+            rb_phase[i],
+            rb_timer[i],
+            slip[i],
+            acc[i],
+            inp.accel_x_mps2,
+            inp.chamber_pressure_pa[i],
+            supply,
+            abs_allowed and not axle_dead[i],
+            p,
+        )
+        abs_active[i] = rb_phase[i] != RB_NORMAL
+
     if strategy == "no_abs":
         abs_active = [False] * N_WHEELS
         rb_phase = [RB_NORMAL] * N_WHEELS
@@ -404,18 +419,7 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
 
     elif strategy == "friction_only":
         for i in range(N_WHEELS):
-            rb_phase[i], rb_timer[i], direct[i] = rule_based_abs(
-                rb_phase[i],
-                rb_timer[i],
-                slip[i],
-                acc[i],
-                inp.accel_x_mps2,
-                inp.chamber_pressure_pa[i],
-                supply,
-                abs_allowed and not axle_dead[i],
-                p,
-            )
-            abs_active[i] = rb_phase[i] != RB_NORMAL
+            rule_based_wheel(i)
         if any(abs_active):
             regen_inhibit = True
         pre_abs = any(slip[i] > p.regen_pre_abs_slip for i in REAR)
@@ -461,18 +465,7 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
                 tsf[i], bias[i] = t_st[i], 0.0
         if strategy == "regen_only":
             for i in (0, 1):
-                rb_phase[i], rb_timer[i], direct[i] = rule_based_abs(
-                    rb_phase[i],
-                    rb_timer[i],
-                    slip[i],
-                    acc[i],
-                    inp.accel_x_mps2,
-                    inp.chamber_pressure_pa[i],
-                    supply,
-                    abs_allowed and not axle_dead[i],
-                    p,
-                )
-                abs_active[i] = rb_phase[i] != RB_NORMAL
+                rule_based_wheel(i)
                 if direct[i] is None:
                     target_nm[i] = demand[i]
         else:

@@ -39,11 +39,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ebus_msgs_py.calibration import ParameterError, load_params, spec
+from ebus_msgs_py.calibration import ParameterError, check_ranges, load_params, spec
 from ebus_msgs_py.calibration import parameter_specs as calibration_specs
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.e2e import E2EStatus
@@ -84,13 +84,7 @@ class McuParams:
     cycle_s: float = spec("s", 1e-3, 0.1, "MCU task period (the DBC cycle of MCU_Status)")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            lo, hi = f.metadata["min"], f.metadata["max"]
-            if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
-                raise ParameterError(
-                    f"mcu.{f.name}: {v!r} {f.metadata['unit']} outside [{lo}, {hi}]"
-                )
+        check_ranges(self, "mcu")
         if self.regen_fade_zero_rad_s >= self.regen_fade_full_rad_s:
             raise ParameterError(
                 "mcu.regen_fade_zero_rad_s must be below mcu.regen_fade_full_rad_s "

@@ -8,6 +8,7 @@ every error names the key.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import field, fields
 from pathlib import Path
@@ -23,6 +24,17 @@ class ParameterError(ValueError):
 def spec(unit: str, lo: float, hi: float, doc: str) -> Any:
     """A calibration field: unit, physical range and description."""
     return field(metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
+
+
+def check_ranges(params: Any, node: str) -> None:
+    """Every field finite and within its spec's [min, max]; ParameterError naming it if not."""
+    for f in fields(params):
+        v = getattr(params, f.name)
+        lo, hi = f.metadata["min"], f.metadata["max"]
+        if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
+            raise ParameterError(
+                f"{node}.{f.name}: {v!r} {f.metadata['unit']} outside [{lo}, {hi}]"
+            )
 
 
 def parameter_specs(cls: type) -> dict[str, dict[str, Any]]:

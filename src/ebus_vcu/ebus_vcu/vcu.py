@@ -30,11 +30,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ebus_msgs_py.calibration import ParameterError, load_params, spec
+from ebus_msgs_py.calibration import ParameterError, check_ranges, load_params, spec
 from ebus_msgs_py.calibration import parameter_specs as calibration_specs
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.e2e import E2EStatus
@@ -64,13 +64,7 @@ class VcuParams:
     soc_full_pct: float = spec("%", 0.0, 100.0, "SOC at and above which the allowance is zero")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            lo, hi = f.metadata["min"], f.metadata["max"]
-            if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
-                raise ParameterError(
-                    f"vcu.{f.name}: {v!r} {f.metadata['unit']} outside [{lo}, {hi}]"
-                )
+        check_ranges(self, "vcu")
         if self.pedal_deadband >= self.pedal_saturation:
             raise ParameterError("vcu.pedal_deadband must be below vcu.pedal_saturation")
         if self.soc_derate_start_pct >= self.soc_full_pct:
