@@ -43,6 +43,47 @@ def test_reference_speed_tracks_the_bus_through_abs_cycles() -> None:
     assert np.max(np.abs(vref[sel] - v[sel]) / v[sel]) < 0.03
 
 
+def test_spin_up_overshoots_of_braked_wheels_do_not_ratchet_the_reference() -> None:
+    """All wheels braked at 10 % slip; every 50 ms one wheel spins up after a release and
+    overshoots the bus by 8 % for 30 ms (what the tyre's relaxation lag does). Only a wheel at a
+    steady slip may pull the estimate up, so over 1 s the estimate stays on the accelerometer."""
+    dt, ax, v0 = P.cycle_s, -7.0, 12.0
+    usable, free = (True,) * 4, (False,) * 4
+    vref = v = v0
+    for k in range(100):
+        v = v0 + ax * (k + 1) * dt
+        wheels = [0.9 * v] * 4
+        spinning = k % 5 < 3
+        if spinning:
+            wheels[k // 5 % 4] = 1.08 * v
+        settled = [not (spinning and i == k // 5 % 4) for i in range(4)]
+        vref = est.reference_speed(vref, wheels, usable, free, settled, ax, True, P)
+    # the accelerometer's prediction, less the weak drift correction towards the slower wheels
+    assert v - 0.05 < vref <= v + 1e-9
+    # the same overshoots counted as settled ratchet the estimate up (what the gate prevents)
+    vref = v0
+    for k in range(100):
+        v = v0 + ax * (k + 1) * dt
+        wheels = [0.9 * v] * 4
+        if k % 5 < 3:
+            wheels[k // 5 % 4] = 1.08 * v
+        vref = est.reference_speed(vref, wheels, usable, free, (True,) * 4, ax, True, P)
+    assert vref > v + 0.5
+
+
+def test_a_settled_faster_wheel_corrects_a_low_estimate() -> None:
+    """An estimate 0.5 m/s low (accelerometer drift) is pulled up by a wheel at steady slip,
+    at most vref_correction_limit_mps2 beyond the accelerometer."""
+    dt, ax = P.cycle_s, -5.0
+    v, vref = 12.0, 11.5
+    v_next = v + ax * dt
+    out = est.reference_speed(
+        vref, [0.97 * v_next] * 4, (True,) * 4, (False,) * 4, (True,) * 4, ax, True, P
+    )
+    pred = vref + ax * dt
+    assert pred < out <= pred + P.vref_correction_limit_mps2 * dt + 1e-12
+
+
 def inputs(t: float, wheel: tuple[float, ...], v: float) -> BcuInputs:
     return BcuInputs(
         t_s=t,

@@ -32,7 +32,7 @@ bcu:
     vref_down_gain_1_s: 0.1                 # assumed: only slow drift correction while braking
     vref_correction_limit_mps2: 3.0         # assumed: the wheels may move v_ref by at most 0.3 g beyond the accelerometer
     vref_free_wheel_torque_nm: 300.0        # assumed: ~1 % of a full brake; such a wheel rolls with < 0.5 % slip
-    vref_free_accel_margin_mps2: 1.5        # assumed: a spinning-up wheel accelerates far faster than the body
+    vref_free_accel_margin_mps2: 1.5        # assumed: a spinning-up or overshooting wheel accelerates far faster than the body
     vref_free_gain_1_s: 20.0                # assumed: free-rolling wheels are the truth: follow them within ~50 ms
     wheel_accel_tau_s: 0.01                 # assumed: one cycle of smoothing of the differentiated wheel speed
     braking_pressure_pa: 20000.0            # assumed: foot-valve pressure that marks a brake application

@@ -303,12 +303,15 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     ]
     motor_wheel_now = -inp.mcu_actual_torque_nm * p.driveline_ratio / 2.0 if inp.mcu_valid else 0.0
     tb_now = [pneu_now[i] + (motor_wheel_now if i in REAR else 0.0) for i in range(N_WHEELS)]
-    free = [
-        abs(tb_now[i]) < p.vref_free_wheel_torque_nm
-        and abs(accel[i] - inp.accel_x_mps2) < p.vref_free_accel_margin_mps2
-        for i in range(N_WHEELS)
-    ]  # no brake torque and no spin-up under way: the wheel rolls at the vehicle's speed
-    v_ref = est.reference_speed(state.v_ref_mps, ground, usable, free, inp.accel_x_mps2, braking, p)
+    # a wheel accelerating like the body runs at a steady slip (not spinning up, not dropping)
+    settled = [
+        abs(accel[i] - inp.accel_x_mps2) < p.vref_free_accel_margin_mps2 for i in range(N_WHEELS)
+    ]
+    # no brake torque on it either: the wheel rolls at the vehicle's speed
+    free = [abs(tb_now[i]) < p.vref_free_wheel_torque_nm and settled[i] for i in range(N_WHEELS)]
+    v_ref = est.reference_speed(
+        state.v_ref_mps, ground, usable, free, settled, inp.accel_x_mps2, braking, p
+    )
     sensors = tuple(
         est.check_sensor(
             state.sensors[i],

@@ -51,6 +51,7 @@ def reference_speed(
     wheel_speeds_mps: Sequence[float],
     usable: Sequence[bool],
     free: Sequence[bool],
+    settled: Sequence[bool],
     accel_x_mps2: float,
     braking: bool,
     p: BcuParams,
@@ -65,6 +66,13 @@ def reference_speed(
     wheel is braked they run slower than the vehicle (they slip), so the fastest one pulls the
     estimate up firmly (``vref_up_gain_1_s``) but down only weakly (``vref_down_gain_1_s``,
     accelerometer drift). Without braking every usable wheel counts as free.
+
+    A braked wheel pulls the estimate up only while it is ``settled``: accelerating like the
+    body, so at a steady slip. A wheel spinning up after a pressure release overshoots the
+    vehicle's speed for a few tens of milliseconds (the tyre's relaxation lag keeps driving it);
+    following those peaks would ratchet the estimate up, make every slip look too large and
+    release ever more pressure: a stop at a fraction of the adhesion. While any usable wheel is
+    faster than the prediction, the estimate is not pulled down either.
     """
     dt = p.cycle_s
     v_pred = v_prev_mps + accel_x_mps2 * dt
@@ -78,10 +86,12 @@ def reference_speed(
     ]
     if free_speeds:
         corr = min(1.0, p.vref_free_gain_1_s * dt) * (max(free_speeds) - v_pred)
+    elif max(speeds) > v_pred:
+        steady = [v for v, ok, s in zip(wheel_speeds_mps, usable, settled, strict=True) if ok and s]
+        err = max(steady) - v_pred if steady else 0.0
+        corr = min(1.0, p.vref_up_gain_1_s * dt) * max(err, 0.0)
     else:
-        err = max(speeds) - v_pred
-        gain = p.vref_up_gain_1_s if err > 0 else p.vref_down_gain_1_s
-        corr = min(1.0, gain * dt) * err
+        corr = min(1.0, p.vref_down_gain_1_s * dt) * (max(speeds) - v_pred)
     limit = p.vref_correction_limit_mps2 * dt
     return max(v_pred + min(limit, max(-limit, corr)), 0.0)
 

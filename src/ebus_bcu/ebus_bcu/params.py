@@ -90,7 +90,9 @@ class BcuParams:
         "a wheel with less brake torque than this rolls freely: a speed reference", 0.0, 1e4
     )
     vref_free_accel_margin_mps2: float = _p(
-        "a free wheel must also accelerate like the body within this (not spinning up)", 0.0, 100.0
+        "a wheel is a speed reference only while it accelerates like the body within this",
+        0.0,
+        100.0,
     )
     vref_free_gain_1_s: float = _p(
         "reference speed gain to the fastest wheel when not braking", 0.0, 1000.0
