@@ -71,6 +71,27 @@ def test_spin_up_overshoots_of_braked_wheels_do_not_ratchet_the_reference() -> N
     assert vref > v + 0.5
 
 
+@pytest.mark.parametrize(("wheel_slip", "pulled_down"), [(0.15, False), (0.45, True)])
+def test_braked_wheels_at_a_plausible_slip_do_not_drag_the_reference_down(
+    wheel_slip: float, pulled_down: bool
+) -> None:
+    """Ice: every wheel held at 15 % slip for 5 s with an exact accelerometer. Following the
+    fastest braked wheel down would ratchet v_ref low (slips look small, the ABS brakes harder,
+    the wheels lock); only an implausible common slip (45 % > vref_max_braked_slip) may."""
+    dt, ax, v0 = P.cycle_s, -0.8, 22.0
+    vref = v = v0
+    for k in range(500):
+        v = v0 + ax * (k + 1) * dt
+        wheels = [(1.0 - wheel_slip) * v] * 4
+        vref = est.reference_speed(
+            vref, wheels, (True,) * 4, (False,) * 4, (True,) * 4, ax, True, P
+        )
+    if pulled_down:
+        assert vref < v - 0.5
+    else:
+        assert vref == pytest.approx(v, abs=1e-9)
+
+
 def test_a_settled_faster_wheel_corrects_a_low_estimate() -> None:
     """An estimate 0.5 m/s low (accelerometer drift) is pulled up by a wheel at steady slip,
     at most vref_correction_limit_mps2 beyond the accelerometer."""

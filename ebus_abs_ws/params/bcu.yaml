@@ -30,6 +30,7 @@ bcu:
     slip_speed_eps_mps: 1.0                 # assumed: slip denominator floor near standstill
     vref_up_gain_1_s: 20.0                  # assumed: a faster braked wheel corrects v_ref within ~50 ms
     vref_down_gain_1_s: 0.1                 # assumed: only slow drift correction while braking
+    vref_max_braked_slip: 0.3               # assumed: all four wheels beyond 30 % slip under ABS is implausible: v_ref is high
     vref_correction_limit_mps2: 3.0         # assumed: the wheels may move v_ref by at most 0.3 g beyond the accelerometer
     vref_free_wheel_torque_nm: 300.0        # assumed: ~1 % of a full brake; such a wheel rolls with < 0.5 % slip
     vref_free_accel_margin_mps2: 1.5        # assumed: a spinning-up or overshooting wheel accelerates far faster than the body

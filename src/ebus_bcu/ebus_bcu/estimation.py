@@ -65,7 +65,10 @@ def reference_speed(
     estimate follows the fastest free wheel both ways with ``vref_free_gain_1_s``. While every
     wheel is braked they run slower than the vehicle (they slip), so the fastest one pulls the
     estimate up firmly (``vref_up_gain_1_s``) but down only weakly (``vref_down_gain_1_s``,
-    accelerometer drift). Without braking every usable wheel counts as free.
+    accelerometer drift), and down only when even the fastest wheel would slip more than
+    ``vref_max_braked_slip``: pulling the estimate towards braked wheels at a plausible slip
+    would ratchet it down on ice (every slip would look too small, the ABS would brake ever
+    harder). Without braking every usable wheel counts as free.
 
     A braked wheel pulls the estimate up only while it is ``settled``: accelerating like the
     body, so at a steady slip. A wheel spinning up after a pressure release overshoots the
@@ -90,8 +93,9 @@ def reference_speed(
         steady = [v for v, ok, s in zip(wheel_speeds_mps, usable, settled, strict=True) if ok and s]
         err = max(steady) - v_pred if steady else 0.0
         corr = min(1.0, p.vref_up_gain_1_s * dt) * max(err, 0.0)
-    else:
-        corr = min(1.0, p.vref_down_gain_1_s * dt) * (max(speeds) - v_pred)
+    else:  # every wheel slower: they slip; only an implausible slip says v_ref is too high
+        bound = max(speeds) / (1.0 - p.vref_max_braked_slip)
+        corr = min(1.0, p.vref_down_gain_1_s * dt) * min(0.0, bound - v_pred)
     limit = p.vref_correction_limit_mps2 * dt
     return max(v_pred + min(limit, max(-limit, corr)), 0.0)
 

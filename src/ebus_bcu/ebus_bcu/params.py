@@ -83,6 +83,9 @@ class BcuParams:
     vref_down_gain_1_s: float = _p(
         "reference speed correction gain towards a slower fastest wheel", 0.0, 100.0
     )
+    vref_max_braked_slip: float = _p(
+        "while braking, only a fastest wheel slipping more than this pulls v_ref down", 0.0, 0.9
+    )
     vref_correction_limit_mps2: float = _p(
         "max rate the wheels may move v_ref beyond the accelerometer", 0.0, 100.0
     )
