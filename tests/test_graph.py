@@ -15,6 +15,7 @@ import pytest
 
 from conftest import DOMAIN_ID
 from ebus_msgs_py.topics import CLOCK, DIAGNOSTICS, TOPIC_TABLE
+from ebus_sim.mcap_io import read_report
 from ebus_sim.metrics import METRIC_KEYS
 from ebus_sim.run_cmd import run_scenario
 
@@ -131,6 +132,9 @@ def test_realtime_mode_runs_on_the_wall_clock(tmp_path):
     assert o.metrics["wheel_lock_s"] <= 0.1
     # paced like a HIL rig: wall time follows simulated time
     assert o.wall_s >= 0.9 * o.sim_s
+    # one time base: CAN sent before the plant's first step is logged at simulated time too
+    rep = read_report(tmp_path / "rt.mcap")
+    assert 0 <= rep.first_log_time_ns <= rep.last_log_time_ns <= (o.sim_s + 1.0) * 1e9
 
 
 def test_graph_recording_reads_back_with_two_independent_readers(short_run):

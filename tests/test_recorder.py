@@ -15,7 +15,7 @@ from rclpy.duration import Duration
 
 from ebus_msgs_py import topics as T
 from ebus_sim.mcap_io import ebus_metadata, read_messages, read_report
-from ebus_sim.recorder import Recorder
+from ebus_sim.recorder import CLOCK_WAIT_S, Recorder
 from ebus_sim.synth import sample_message
 
 ROWS = (T.CLOCK, T.PLANT_WHEELS, T.PLANT_ODOM, T.IO_IMU, T.CAN_BCU, T.CAN_MCU)
@@ -93,6 +93,57 @@ def test_time_source_stamps_unstamped_topics(ros_context, executor, spin, tmp_pa
     rec.close()
     msgs, _ = read_messages(out)
     assert [m.log_time_ns for m in msgs[T.CAN_VCU.name]] == [t_of(i) for i in range(5)]
+
+
+def test_unstamped_messages_before_the_first_clock_wait_for_it(
+    ros_context, executor, spin, tmp_path
+):
+    """Realtime ECUs send CAN before the plant's first /clock: those frames are logged at that
+    first clock time, not at wall time (one recording, one time base)."""
+    from rclpy.node import Node
+
+    out = tmp_path / "pre.mcap"
+    talker = Node("talker", context=ros_context)
+    rec = Recorder(out, [T.CLOCK, T.CAN_VCU], context=ros_context)
+    executor.add_node(talker)
+    executor.add_node(rec)
+    pubs = make_publishers(talker, [T.CLOCK, T.CAN_VCU])
+    assert spin(executor, lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 10)
+    for i in range(3):
+        pubs[T.CAN_VCU.name].publish(sample_message(T.CAN_VCU, 0, i))
+    assert spin(executor, lambda: rec.total == 3, 10)
+    assert rec.counts.get(T.CAN_VCU.name, 0) == 0  # held, not written at wall time
+    pubs[T.CLOCK.name].publish(sample_message(T.CLOCK, t_of(0), 0))
+    assert spin(executor, lambda: rec.counts.get(T.CAN_VCU.name, 0) == 3, 10)
+    pubs[T.CAN_VCU.name].publish(sample_message(T.CAN_VCU, 0, 3))
+    assert spin(executor, lambda: rec.total == 5, 10)
+    rec.close()
+    msgs, _ = read_messages(out)
+    assert [m.log_time_ns for m in msgs[T.CAN_VCU.name]] == [t_of(0)] * 4
+    assert [bytes(m.decoded.data) for m in msgs[T.CAN_VCU.name]] == [
+        bytes(sample_message(T.CAN_VCU, 0, i).data) for i in range(4)
+    ]
+
+
+def test_without_a_clock_unstamped_messages_keep_their_receive_time(
+    ros_context, executor, spin, tmp_path
+):
+    from rclpy.node import Node
+
+    out = tmp_path / "wall.mcap"
+    talker = Node("talker", context=ros_context)
+    rec = Recorder(out, [T.CAN_VCU], context=ros_context)
+    executor.add_node(talker)
+    executor.add_node(rec)
+    pub = make_publishers(talker, [T.CAN_VCU])[T.CAN_VCU.name]
+    assert spin(executor, lambda: pub.get_subscription_count() > 0, 10)
+    before = time.time_ns()
+    pub.publish(sample_message(T.CAN_VCU, 0, 0))
+    # written by the recorder's own timer once CLOCK_WAIT_S passed without a clock
+    assert spin(executor, lambda: rec.counts.get(T.CAN_VCU.name, 0) == 1, 10 * CLOCK_WAIT_S)
+    rec.close()
+    msgs, _ = read_messages(out)
+    assert before <= msgs[T.CAN_VCU.name][0].log_time_ns <= time.time_ns()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -177,10 +228,15 @@ def test_record_cli_sigkill_leaves_the_complete_chunks_readable(executor, spin, 
         wait_matched(executor, spin, pubs, proc)
         for start in range(0, n, BATCH):
             publish_acked(pubs, CLI_ROWS, start, BATCH)
-        # the recorder writes chunks as they fill: wait until a good part is on disk, then kill
+        # the recorder writes chunks as they fill: wait until a good part of every topic is on
+        # disk (without a /clock, CAN waits up to CLOCK_WAIT_S for one before it is written)
         deadline = time.monotonic() + 30
-        while read_report(out).messages < n and time.monotonic() < deadline:
+        while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+            if read_report(out).messages >= n and all(
+                read_messages(out)[0].get(r.name) for r in CLI_ROWS
+            ):
+                break
         on_disk = read_report(out).messages
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
@@ -195,7 +251,7 @@ def test_record_cli_sigkill_leaves_the_complete_chunks_readable(executor, spin, 
     for row in CLI_ROWS:  # each topic is a prefix of what was published, intact
         got = msgs[row.name]
         assert got
-        if row == T.CAN_BCU:  # unstamped: log time is the latest /clock seen, compare content
+        if row == T.CAN_BCU:  # unstamped, no /clock: logged at receive time, compare content
             assert [bytes(m.decoded.data) for m in got] == [
                 bytes(sample_message(row, t_of(i), i).data) for i in range(len(got))
             ]

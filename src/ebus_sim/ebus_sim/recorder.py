@@ -9,7 +9,12 @@ or a Time (every /io, /plant, /clock and /diagnostics type). CAN topics carry no
 ``lockstep=True`` the k-th message on a CAN topic is its sender's cycle k (lockstep.py) and is
 logged at k * CYCLE_NS exactly (the recorder must be running before the first cycle); otherwise
 at the runner's ``time_source()`` if given, else the latest /clock (up to a cycle late: topics
-are not ordered with each other), else the receive wall time.
+are not ordered with each other). What arrives before the first /clock (realtime ECUs start
+sending before the plant's first step) is held and written at that first clock time, so a
+recording never mixes the simulated and the wall time base (in Foxglove one would stretch the
+timeline over 56 years); if no /clock comes within `CLOCK_WAIT_S` (a bus without a simulator,
+such as a bridged bench), the held and all later unstamped messages are logged at their receive
+wall time.
 Zero loss: reliable subscriptions with the table's QoS and a history of at least
 `MIN_DEPTH` messages per topic, and on stop the executor is drained before the file is closed.
 """
@@ -33,6 +38,10 @@ from ebus_sim.mcap_io import McapFileError, McapWriter, header_stamp_ns
 
 MIN_DEPTH = 1000  # per-topic history of a recording subscription
 _STAMPED_FIRST_FIELDS = ("std_msgs/Header", "builtin_interfaces/Time")
+
+
+#: How long unstamped messages wait for a first /clock before the wall time base is used [s].
+CLOCK_WAIT_S = 1.0
 
 
 def recording_qos(row: T.Topic) -> QoSProfile:
@@ -100,6 +109,8 @@ class Recorder(Node):
         self._time_source = time_source
         self._lockstep = lockstep
         self._clock_ns: int | None = None
+        self._held: list[tuple[str, bytes, int]] = []  # unstamped, before the first /clock
+        self._wall_time_base = False
         self.writer.add_table_topics(self.rows)
         self._subs = []
         for row in self.rows:
@@ -112,6 +123,8 @@ class Recorder(Node):
                     raw=True,
                 )
             )
+        # held messages reach the file within CLOCK_WAIT_S even when nothing else arrives
+        self._hold_timer = self.create_timer(CLOCK_WAIT_S / 4, self._check_held)
         if T.CLOCK not in self.rows:  # still follow sim time for unstamped topics
             self._subs.append(
                 self.create_subscription(
@@ -125,6 +138,7 @@ class Recorder(Node):
 
     def _on_clock(self, data: bytes) -> None:
         self._clock_ns = header_stamp_ns(data)
+        self._write_held(self._clock_ns)
 
     def _callback(self, row: T.Topic) -> Callable[[bytes], None]:
         write = self.writer.write
@@ -134,6 +148,7 @@ class Recorder(Node):
             def on_clock(data: bytes) -> None:
                 self._clock_ns = t = header_stamp_ns(data)
                 write(name, data, t)
+                self._write_held(t)
 
             return on_clock
         if is_stamped(row):
@@ -148,17 +163,35 @@ class Recorder(Node):
             return on_can_cycle
 
         def on_unstamped(data: bytes) -> None:
-            write(name, data, self.now_ns())
+            if self._time_source is not None:
+                write(name, data, int(self._time_source()))
+            elif self._clock_ns is not None:
+                write(name, data, self._clock_ns)
+            else:
+                self._hold(name, data)
 
         return on_unstamped
 
-    def now_ns(self) -> int:
-        """Simulated time for an unstamped message (see the module docstring)."""
-        if self._time_source is not None:
-            return int(self._time_source())
-        if self._clock_ns is not None:
-            return self._clock_ns
-        return time.time_ns()
+    def _hold(self, name: str, data: bytes) -> None:
+        """An unstamped message before any /clock: hold it, or log it at wall time once
+        `CLOCK_WAIT_S` passed without a clock (see the module docstring)."""
+        if self._wall_time_base:
+            self.writer.write(name, data, time.time_ns())
+            return
+        self._held.append((name, data, time.time_ns()))
+        self._check_held()
+
+    def _check_held(self) -> None:
+        """Give up waiting for a clock once the oldest held message is `CLOCK_WAIT_S` old."""
+        if self._held and time.time_ns() - self._held[0][2] > CLOCK_WAIT_S * 1e9:
+            self._write_held(None)
+            self._wall_time_base = True
+
+    def _write_held(self, t_ns: int | None) -> None:
+        """Write the held messages at ``t_ns`` (None: each at its receive wall time)."""
+        held, self._held = self._held, []
+        for name, data, wall in held:
+            self.writer.write(name, data, wall if t_ns is None else t_ns)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -166,13 +199,15 @@ class Recorder(Node):
 
     @property
     def total(self) -> int:
-        return sum(self.writer.counts.values())
+        """Messages received: written, or held for a first /clock."""
+        return sum(self.writer.counts.values()) + len(self._held)
 
     def close(self) -> None:
         """Stop writing and finish the file (summary, footer) if the recorder owns it."""
         for sub in self._subs:
             self.destroy_subscription(sub)
         self._subs = []
+        self._write_held(None)  # never a clock: they keep their receive times
         if self._owns_writer:
             self.writer.close()
 
