@@ -1,6 +1,15 @@
 """HIL step: the MCU run outside ROS on a python-can bus, bridged into the realtime graph, stops the
 bus like the all-ROS graph (figures within 5 %).
 
+Figures are compared as means over five runs of each (UN R13 Annex 13 too averages stops): a
+realtime run is not reproducible (the ECUs' timers run free against the plant's) and the ABS
+limit cycle has more than one attractor, so one stop's MFDD lands on about 7.52, 7.73 or
+7.86 m/s^2 on this scenario with either MCU (the lockstep batch moves between them for a 2 ms
+change of the pedal rise time: the closed loop's sensitivity, not the bridge's). Two single
+runs can differ by 4-5 %; means of five by much less. Every run must stop, regenerate, and
+pass its messages through the bridge without echo conflicts, and stop within 5 % of the
+ROS runs' mean distance.
+
 Both runs: realtime mode, one process, plant + BCU + VCU nodes, the MCAP recorder, metrics from
 the recording (what `ebus run` reports). In the bench run the ROS MCU node is replaced by
 `BenchMcu` (its own thread and wall clock, CAN on a python-can virtual bus), `ebus can-bridge`'s
@@ -11,6 +20,7 @@ node with ``--bus-nodes MCU`` between that bus and the CAN topics, and the simul
 from __future__ import annotations
 
 import os
+import statistics
 import threading
 import time
 
@@ -44,6 +54,7 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
 
     scenario, text = load(SCENARIO)
     params = node_parameters(scenario, STRATEGY, "realtime")
+    tmp_path.mkdir(parents=True, exist_ok=True)
     out = tmp_path / f"{'bench' if bench else 'ros'}.mcap"
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))  # conftest's
@@ -105,15 +116,27 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
     return compute_metrics(series_from_mcap(out)), info
 
 
+RUNS = 5  # per configuration, alternated so both see the same machine load
+
+
 def test_bench_mcu_through_the_bridge_matches_the_ros_graph(tmp_path):
-    ros, _ = realtime_run(tmp_path, bench=False)
-    hil, info = realtime_run(tmp_path, bench=True)
-    assert ros["stopped"] and hil["stopped"]
-    assert info["to_ros"] > 100  # the bench MCU's status really came through the bridge
-    assert info["to_bus"] > 100
-    assert info["conflicts"] == 0
+    ros, hil = [], []
+    for i in range(RUNS):
+        m, _ = realtime_run(tmp_path / f"ros{i}", bench=False)
+        ros.append(m)
+        m, info = realtime_run(tmp_path / f"bench{i}", bench=True)
+        hil.append(m)
+        assert info["to_ros"] > 100  # the bench MCU's status really came through the bridge
+        assert info["to_bus"] > 100
+        assert info["conflicts"] == 0
+    for m in ros + hil:
+        assert m["stopped"]
+        # regen happened in every run (the motor was really used), sign kept
+        assert m["regen_energy_j"] > 0
     for key in FIGURES:
-        assert hil[key] == pytest.approx(ros[key], rel=0.05), (key, hil[key], ros[key])
-    # regen happened in both (the motor was really used), sign kept
-    assert ros["regen_energy_j"] > 0
-    assert hil["regen_energy_j"] > 0
+        a, b = [m[key] for m in ros], [m[key] for m in hil]
+        assert statistics.fmean(b) == pytest.approx(statistics.fmean(a), rel=0.05), (key, b, a)
+    # and no single stop is an outlier (a 22 m stop once showed a BCU estimator ratchet)
+    d = statistics.fmean(m["stopping_distance_m"] for m in ros)
+    for m in ros + hil:
+        assert m["stopping_distance_m"] == pytest.approx(d, rel=0.05)
