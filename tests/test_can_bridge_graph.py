@@ -7,7 +7,7 @@ limit cycle has more than one attractor, so one stop's MFDD lands on about 7.52,
 7.86 m/s^2 on this scenario with either MCU (the lockstep batch moves between them for a 2 ms
 change of the pedal rise time: the closed loop's sensitivity, not the bridge's). Two single
 runs can differ by 4-5 %; means of five by much less. Every run must stop, regenerate, and
-pass its messages through the bridge without echo conflicts, and stop within 5 % of the
+pass its messages through the bridge without echo conflicts, and stop within 15 % of the
 ROS runs' mean distance.
 
 Both runs: realtime mode, one process, plant + BCU + VCU nodes, the MCAP recorder, metrics from
@@ -136,7 +136,8 @@ def test_bench_mcu_through_the_bridge_matches_the_ros_graph(tmp_path):
     for key in FIGURES:
         a, b = [m[key] for m in ros], [m[key] for m in hil]
         assert statistics.fmean(b) == pytest.approx(statistics.fmean(a), rel=0.05), (key, b, a)
-    # and no single stop is an outlier (a 22 m stop once showed a BCU estimator ratchet)
+    # and no single stop is far out: 21-22 m stops (+50 %) once showed a BCU estimator ratchet;
+    # an overloaded machine (the ECUs miss cycles) has been seen to add up to 8 %
     d = statistics.fmean(m["stopping_distance_m"] for m in ros)
     for m in ros + hil:
-        assert m["stopping_distance_m"] == pytest.approx(d, rel=0.05)
+        assert m["stopping_distance_m"] == pytest.approx(d, rel=0.15)

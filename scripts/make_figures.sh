@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Regenerate the README's figures (docs/figures/*.png) from full-graph runs:
+#   scripts/make_figures.sh [WORKDIR]
+# wet50_strategies.png: `ebus report`'s comparison of the five strategies, wet asphalt 50 km/h;
+# wet50_proposed_torques.png: its torque figure of the proposed run;
+# split_mu_50.png: the comparison of proposed, friction_only and no_abs on split mu.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+"$root/scripts/setup.sh"
+ebus="$root/.venv/bin/ebus"
+work=${1:-$(mktemp -d)}
+mkdir -p "$work/wet" "$work/split" "$root/docs/figures"
+for s in proposed friction_only regen_only no_abs proposed_plus; do
+  "$ebus" run wet_asphalt_50_laden --strategy "$s" --out "$work/wet/$s.mcap" >/dev/null
+done
+"$ebus" report "$work"/wet/{proposed,friction_only,regen_only,no_abs,proposed_plus}.mcap \
+  --out "$work/wet/report" >/dev/null
+for s in proposed friction_only no_abs; do
+  "$ebus" run split_mu_50_laden --strategy "$s" --out "$work/split/$s.mcap" >/dev/null
+done
+"$ebus" report "$work"/split/{proposed,friction_only,no_abs}.mcap --out "$work/split/report" >/dev/null
+cp "$work/wet/report/comparison.png" "$root/docs/figures/wet50_strategies.png"
+cp "$work/wet/report/proposed_torques.png" "$root/docs/figures/wet50_proposed_torques.png"
+cp "$work/split/report/comparison.png" "$root/docs/figures/split_mu_50.png"
+echo "figures written to $root/docs/figures (runs and reports in $work)"
