@@ -22,7 +22,18 @@ from typing import Any
 
 import yaml
 
-GROUPS = ("vehicle", "wheel", "tyre", "brake", "motor", "driveline", "battery", "driver", "solver")
+GROUPS = (
+    "vehicle",
+    "wheel",
+    "tyre",
+    "brake",
+    "motor",
+    "driveline",
+    "battery",
+    "driver",
+    "sensor",
+    "solver",
+)
 NODE_NAME = "plant"
 
 _INF = math.inf
@@ -123,6 +134,23 @@ class PlantParams:
         0.0, 10.0, "lane_keep gain on the pure-pursuit angle [-]", lo_ok=True
     )
     driver_yaw_rate_gain_s: float = _p(0.0, 5.0, "lane_keep yaw-rate damping", lo_ok=True)
+    # --- sensor errors on the BCU's I/O lines (0: ideal sensors, as in the paper's simulation)
+    sensor_wheel_speed_noise_rad_s: float = _p(
+        0.0, 10.0, "wheel-speed sensor noise, standard deviation per sample", lo_ok=True
+    )
+    sensor_accel_bias_mps2: float = _p(
+        -2.0, 2.0, "longitudinal accelerometer offset (+ reads less deceleration)", lo_ok=True
+    )
+    sensor_accel_noise_mps2: float = _p(
+        0.0, 5.0, "longitudinal accelerometer noise, standard deviation", lo_ok=True
+    )
+    sensor_pressure_noise_pa: float = _p(
+        0.0, 1.0e5, "chamber and foot-valve pressure sensor noise, standard deviation", lo_ok=True
+    )
+    sensor_yaw_rate_noise_rps: float = _p(
+        0.0, 1.0, "yaw-rate sensor noise, standard deviation", lo_ok=True
+    )
+    sensor_noise_seed: int = _p(0, 2**31 - 1, "seed of the sensor noise", lo_ok=True, kind="int")
     # --- integration
     solver_pneumatic_substeps: int = _p(
         1, 100, "pneumatic sub-steps per plant step", lo_ok=True, kind="int"

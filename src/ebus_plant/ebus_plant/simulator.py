@@ -2,13 +2,21 @@
 
 Pure (no rclpy). Holds the plant state, parameters, road and driver model of one run and
 advances one 10 ms bus cycle at a time at the plant's 1 kHz step, with the commands the ECUs
-gave for that cycle. Also applies the scenario's sensor faults (sensor_stuck) and decides when
+gave for that cycle. Also applies the sensor errors of the plant parameters (``sensor.*``:
+noise, accelerometer offset) and the scenario's sensor faults (sensor_stuck), and decides when
 the run is over (standstill after braking, or duration_s).
+
+Sensor noise is Gaussian, drawn once per cycle from a generator seeded by
+``sensor.noise_seed``, in a fixed order (wheels fl..rr, accelerometer, yaw rate, chambers
+fl..rr, foot valve): the graph and the batch engine see the same samples, and a lockstep run
+stays bit-reproducible. Pressures stay >= 0 gauge (a sensor does not read below atmosphere)
+and wheel speeds keep their sign.
 """
 
 from __future__ import annotations
 
 import math
+import random
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -26,6 +34,14 @@ STANDSTILL_HOLD_S = 0.5  # the run ends this long after standstill (assumed)
 
 
 BMS_POWER_STEP_KW = 4.0  # ebus.dbc: BMS_Status.MaxChargePower / MaxDischargePower scaling
+
+
+def _keep_sign(true_value: float, measured: float) -> float:
+    """A wheel-speed sensor measures |omega| from the tooth period and the direction apart:
+    noise cannot flip the sign (a stopped wheel reads 0 or a little in its last direction)."""
+    if true_value >= 0.0:
+        return max(measured, 0.0)
+    return min(measured, 0.0)
 
 
 def _floor_step(value: float, step: float, maximum: float) -> float:
@@ -53,6 +69,8 @@ class PlantSimulator:
             for f in scenario.get("sensor_faults") or ()
         )
         self._stuck_value: dict[int, float] = {}
+        self._rng = random.Random(params.sensor_noise_seed)
+        self._sensed: tuple[int, Sensors] | None = None  # (cycle, what the lines carry)
         self._braked = False
         self._stopped_since: float | None = None
         self.cycle = 0
@@ -95,8 +113,46 @@ class PlantSimulator:
         )
 
     def sense(self) -> Sensors:
-        """What the I/O lines carry now (with sensor faults applied)."""
-        out = sense(self.state, self.params, self.road)
+        """What the I/O lines carry now (sensor errors and faults applied; the same object for
+        every call within a cycle)."""
+        if self._sensed is None or self._sensed[0] != self.cycle:
+            self._sensed = (self.cycle, self._with_faults(self._with_errors(self._ideal())))
+        return self._sensed[1]
+
+    def _ideal(self) -> Sensors:
+        return sense(self.state, self.params, self.road)
+
+    def _with_errors(self, out: Sensors) -> Sensors:
+        p = self.params
+        if not (
+            p.sensor_wheel_speed_noise_rad_s
+            or p.sensor_accel_bias_mps2
+            or p.sensor_accel_noise_mps2
+            or p.sensor_pressure_noise_pa
+            or p.sensor_yaw_rate_noise_rps
+        ):
+            return out
+        g = self._rng.gauss
+        sw, sa, sp = (
+            p.sensor_wheel_speed_noise_rad_s,
+            p.sensor_accel_noise_mps2,
+            p.sensor_pressure_noise_pa,
+        )
+        wheels = tuple(_keep_sign(w, w + g(0.0, sw)) for w in out.wheel_speed_rad_s)
+        accel = out.accel_x_mps2 + p.sensor_accel_bias_mps2 + g(0.0, sa)
+        yaw = out.yaw_rate_rps + g(0.0, p.sensor_yaw_rate_noise_rps)
+        chambers = tuple(max(0.0, c + g(0.0, sp)) for c in out.chamber_pressure_pa)
+        foot = max(0.0, out.foot_valve_pressure_pa + g(0.0, sp))
+        return replace(
+            out,
+            wheel_speed_rad_s=wheels,
+            accel_x_mps2=accel,
+            yaw_rate_rps=yaw,
+            chamber_pressure_pa=chambers,
+            foot_valve_pressure_pa=foot,
+        )
+
+    def _with_faults(self, out: Sensors) -> Sensors:
         if not self.stuck:
             return out
         speeds = list(out.wheel_speed_rad_s)
