@@ -38,7 +38,7 @@ def test_file_loads_and_covers_every_field() -> None:
 def test_every_leaf_has_a_unit_or_is_a_name_and_a_source_comment() -> None:
     unitless = {"strategy", "fx_estimator", "slip_target", "phase_plane_discrete"}
     suffix = re.compile(
-        r"_(m|kg|kg_m2|s|1_s|mps|mps2|pa|n|nm|nm_per_pa|nm_per_s|nm_s|cycles|ratio|share|slip)$"
+        r"_(m|kg|kg_m2|s|1_s|1_s2|mps|mps2|pa|n|nm|nm_per_pa|nm_per_s|nm_s|cycles|ratio|share|slip)$"
     )
     for line in FILE.read_text().splitlines():
         m = re.match(r"^    (\w+):\s*(\S+)\s*(#.*)?$", line)

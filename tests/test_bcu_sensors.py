@@ -92,6 +92,55 @@ def test_braked_wheels_at_a_plausible_slip_do_not_drag_the_reference_down(
         assert vref == pytest.approx(v, abs=1e-9)
 
 
+@pytest.mark.parametrize("bias", [-0.5, 0.3])
+def test_accelerometer_offset_is_learnt_while_rolling_and_held_while_braking(bias: float) -> None:
+    """The speed/offset observer: a bus coasting at -0.3 m/s^2, the accelerometer reading
+    ``bias`` too little deceleration. After 0.5 s of free rolling the offset is known within
+    0.05 m/s^2; braking then holds it (the wheels slip and are no reference)."""
+    dt, a_true, v = P.cycle_s, -0.3, 15.0
+    vref, offset = v, 0.0
+    for _ in range(50):
+        v += a_true * dt
+        ax = a_true + bias - offset  # what the BCU uses: the reading less its learnt offset
+        wheels, ok, free = [v] * 4, (True,) * 4, (True,) * 4
+        new_offset = est.accel_offset_update(offset, vref, wheels, ok, ax, False, P)
+        vref = est.reference_speed(vref, wheels, ok, free, (True,) * 4, ax, False, P)
+        offset = new_offset
+    assert offset == pytest.approx(bias, abs=0.05)
+    assert vref == pytest.approx(v, abs=0.01)
+    held = est.accel_offset_update(offset, vref, [0.8 * v] * 4, (True,) * 4, -6.0, True, P)
+    assert held == offset
+
+
+def test_learnt_offset_is_bounded() -> None:
+    offset = 0.0
+    for _ in range(1000):  # a wheel far slower than the prediction, for 10 s
+        offset = est.accel_offset_update(offset, 20.0, [10.0] * 4, (True,) * 4, 0.0, False, P)
+    assert offset == pytest.approx(P.vref_offset_limit_mps2)
+
+
+def test_abs_keeps_its_figures_with_an_accelerometer_offset() -> None:
+    """Closed loop, batch engine, snow at 50 km/h laden with realistic sensor noise: a +0.3 m/s^2
+    accelerometer offset (1.7 deg of tilt) cost friction_only its adhesion (epsilon 0.55) while
+    the BCU trusted the raw reading; learnt during the 0.5 s before braking, it costs < 0.02."""
+    from ebus_sim.batch import run_batch
+    from ebus_sim.scenario import load
+
+    scenario, _ = load("snow_50_laden")
+    noise = {
+        "sensor.wheel_speed_noise_rad_s": 0.1,
+        "sensor.accel_noise_mps2": 0.05,
+        "sensor.pressure_noise_pa": 2000.0,
+        "sensor.yaw_rate_noise_rps": 0.002,
+    }
+    eps = {}
+    for bias in (0.0, 0.3):
+        ov = {"plant": noise | {"sensor.accel_bias_mps2": bias}}
+        eps[bias] = run_batch(scenario, "friction_only", overrides=ov).metrics["epsilon"]
+    assert eps[0.3] >= 0.75
+    assert eps[0.3] == pytest.approx(eps[0.0], abs=0.02)
+
+
 def test_a_settled_faster_wheel_corrects_a_low_estimate() -> None:
     """An estimate 0.5 m/s low (accelerometer drift) is pulled up by a wheel at steady slip,
     at most vref_correction_limit_mps2 beyond the accelerometer."""

@@ -35,6 +35,8 @@ bcu:
     vref_free_wheel_torque_nm: 300.0        # assumed: ~1 % of a full brake; such a wheel rolls with < 0.5 % slip
     vref_free_accel_margin_mps2: 1.5        # assumed: a spinning-up or overshooting wheel accelerates far faster than the body
     vref_free_gain_1_s: 20.0                # assumed: free-rolling wheels are the truth: follow them within ~50 ms
+    vref_offset_gain_1_s2: 100.0            # assumed: with the 20 /s speed gain a double pole at 10 /s: an offset is learnt within ~0.5 s of rolling
+    vref_offset_limit_mps2: 1.0             # assumed: ~6 deg of slope or mounting tilt; beyond that the sensor is faulty
     wheel_accel_tau_s: 0.01                 # assumed: one cycle of smoothing of the differentiated wheel speed
     braking_pressure_pa: 20000.0            # assumed: foot-valve pressure that marks a brake application
     # --- wheel-speed sensor plausibility

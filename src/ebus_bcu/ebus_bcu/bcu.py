@@ -155,6 +155,7 @@ class BcuState:
 
     initialised: bool = False
     v_ref_mps: float = 0.0
+    accel_offset_mps2: float = 0.0  # estimated accelerometer offset (mounting, slope)
     mass_kg: float = 0.0
     omega_prev_rad_s: F4 = field(default_factory=_f4)
     wheel_accel_mps2: F4 = field(default_factory=_f4)
@@ -288,6 +289,8 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     braking = supply > p.braking_pressure_pa
 
     # --- estimation
+    # the accelerometer less its offset as learnt while rolling freely (estimation.py)
+    ax = inp.accel_x_mps2 - state.accel_offset_mps2
     prev_ground = est.wheel_ground_speeds_mps(state.omega_prev_rad_s, inp.yaw_rate_rps, p)
     accel = tuple(
         est.filtered_derivative(
@@ -304,13 +307,12 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     motor_wheel_now = -inp.mcu_actual_torque_nm * p.driveline_ratio / 2.0 if inp.mcu_valid else 0.0
     tb_now = [pneu_now[i] + (motor_wheel_now if i in REAR else 0.0) for i in range(N_WHEELS)]
     # a wheel accelerating like the body runs at a steady slip (not spinning up, not dropping)
-    settled = [
-        abs(accel[i] - inp.accel_x_mps2) < p.vref_free_accel_margin_mps2 for i in range(N_WHEELS)
-    ]
+    settled = [abs(accel[i] - ax) < p.vref_free_accel_margin_mps2 for i in range(N_WHEELS)]
     # no brake torque on it either: the wheel rolls at the vehicle's speed
     free = [abs(tb_now[i]) < p.vref_free_wheel_torque_nm and settled[i] for i in range(N_WHEELS)]
-    v_ref = est.reference_speed(
-        state.v_ref_mps, ground, usable, free, settled, inp.accel_x_mps2, braking, p
+    v_ref = est.reference_speed(state.v_ref_mps, ground, usable, free, settled, ax, braking, p)
+    offset = est.accel_offset_update(
+        state.accel_offset_mps2, state.v_ref_mps, ground, usable, ax, braking, p
     )
     sensors = tuple(
         est.check_sensor(
@@ -357,9 +359,9 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
 
     mass = state.mass_kg
     if inp.mcu_valid and not any(excluded):
-        mass = est.mass_update(mass, tb_now, accel, inp.accel_x_mps2, p)
+        mass = est.mass_update(mass, tb_now, accel, ax, p)
 
-    decel = max(-inp.accel_x_mps2, 0.0)
+    decel = max(-ax, 0.0)
     shares = est.axle_load_shares(decel, p)
     inertia = p.wheel_inertia_kg_m2
     k_eff = effective_rate_1_s(p.phase_plane_rate_1_s, dt, p.phase_plane_discrete)
@@ -406,7 +408,7 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
             rb_timer[i],
             slip[i],
             acc[i],
-            inp.accel_x_mps2,
+            ax,
             inp.chamber_pressure_pa[i],
             supply,
             abs_allowed and not axle_dead[i],
@@ -446,8 +448,7 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
         phase_plane_wheels = range(N_WHEELS) if strategy != "regen_only" else REAR
         for i in phase_plane_wheels:
             entry = slip[i] > p.abs_entry_slip or (
-                acc[i] < inp.accel_x_mps2 - p.abs_entry_decel_margin_mps2
-                and slip[i] > p.abs_entry_min_slip
+                acc[i] < ax - p.abs_entry_decel_margin_mps2 and slip[i] > p.abs_entry_min_slip
             )
             if not abs_allowed or axle_dead[i]:
                 abs_active[i], abs_exit_s[i] = False, 0.0
@@ -590,6 +591,7 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     new_state = BcuState(
         initialised=True,
         v_ref_mps=v_ref,
+        accel_offset_mps2=offset,
         mass_kg=mass,
         omega_prev_rad_s=omega,
         wheel_accel_mps2=accel,

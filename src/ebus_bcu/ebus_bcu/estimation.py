@@ -100,6 +100,36 @@ def reference_speed(
     return max(v_pred + min(limit, max(-limit, corr)), 0.0)
 
 
+def accel_offset_update(
+    offset_mps2: float,
+    v_prev_mps: float,
+    wheel_speeds_mps: Sequence[float],
+    usable: Sequence[bool],
+    accel_x_mps2: float,
+    braking: bool,
+    p: BcuParams,
+) -> float:
+    """Next estimate of the accelerometer's offset (m/s^2; + when it reads less deceleration
+    than the bus has). ``accel_x_mps2`` is the reading already corrected by ``offset_mps2``.
+
+    Together with `reference_speed` this is a two-state observer (speed and offset): while not
+    braking the wheels roll at the bus's speed, and a prediction that keeps running ahead of
+    (behind) them means the accelerometer reads too little (too much) deceleration:
+    offset' = -``vref_offset_gain_1_s2`` * (v_wheels - v_pred). With the speed gain
+    ``vref_free_gain_1_s`` L1 the error poles are the roots of s^2 + L1 s + L2. A road slope
+    looks the same and is what the stop will see, so it is learnt too. While braking the
+    estimate is held (the wheels slip: they are no reference); it is bounded by
+    ``vref_offset_limit_mps2``.
+    """
+    speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
+    if braking or not speeds:
+        return offset_mps2
+    err = max(speeds) - (v_prev_mps + accel_x_mps2 * p.cycle_s)
+    new = offset_mps2 - p.vref_offset_gain_1_s2 * err * p.cycle_s
+    limit = p.vref_offset_limit_mps2
+    return min(limit, max(-limit, new))
+
+
 def filtered_derivative(
     prev_value: float, value: float, prev_rate: float, tau_s: float, dt_s: float
 ) -> float:

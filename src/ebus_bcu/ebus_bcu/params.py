@@ -97,6 +97,12 @@ class BcuParams:
         0.0,
         100.0,
     )
+    vref_offset_gain_1_s2: float = _p(
+        "accelerometer offset observer gain, learnt while rolling freely", 0.0, 1.0e4
+    )
+    vref_offset_limit_mps2: float = _p(
+        "largest accelerometer offset (mounting, slope) the BCU will learn", 0.0, 5.0
+    )
     vref_free_gain_1_s: float = _p(
         "reference speed gain to the fastest wheel when not braking", 0.0, 1000.0
     )
