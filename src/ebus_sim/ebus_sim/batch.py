@@ -146,7 +146,7 @@ def run_batch(
                 io = VcuIoInputs(sensors.pedal, sensors.steer_rad)
                 out, frames = ecu.app.cycle(n, t_ns, io, ecu.rx)
             bus[name.upper()] = ecu.tx.cycle(n, frames) if frames else b""
-        rec.add(truth, abs_flags)
+        rec.add(t_ns, truth, abs_flags)
         if keep_bus_log:
             bus_log.extend((t_ns, s, b) for s, b in bus.items())
         prev_bus = bus
@@ -167,10 +167,12 @@ class _Recorder:
         self.rows: dict[str, list] = {}
         self.lambda_star = getattr(bcu_params, "lambda_star", None)
 
-    def add(self, tr: Any, abs_flags: tuple[bool, ...]) -> None:
+    def add(self, t_ns: int, tr: Any, abs_flags: tuple[bool, ...]) -> None:
         r = self.rows
         for key, value in (
-            ("t_s", tr.t_s),
+            # the cycle's stamp, as series_from_mcap computes it from a recording (the plant's
+            # own clock sums 1 ms steps and drifts from it in the last bits)
+            ("t_s", t_ns / 1e9),
             ("vx_mps", tr.vx_mps),
             ("x_m", tr.x_m),
             ("y_m", tr.y_m),
