@@ -1,0 +1,49 @@
+"""Long checks (marked ``slow``; `scripts/test_long.sh`, about 2 minutes on 2 cores).
+
+- The UN R13 Annex 13 set through the full node graph: every requirement but the two documented
+  failures (5.3.2 high-to-low, 5.3.4 split mu; README) passes, and the graph gives the batch
+  engine's figures on every scenario of the set.
+- Sensor errors: with the realistic noise the parameter files quote and an accelerometer offset
+  of +-0.3 m/s^2, proposed and friction_only keep epsilon >= 0.75 (UN R13) and lock no wheel on
+  dry asphalt, wet asphalt and snow, laden and unladen.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ebus_sim.batch import run_batch
+from ebus_sim.r13 import evaluate
+from ebus_sim.scenario import load
+
+pytestmark = pytest.mark.slow
+
+KNOWN_FAILURES = {"5.3.2 high -> low transition", "5.3.4 split mu, driver correcting"}
+NOISE = {
+    "sensor.wheel_speed_noise_rad_s": 0.1,
+    "sensor.accel_noise_mps2": 0.05,
+    "sensor.pressure_noise_pa": 2000.0,
+    "sensor.yaw_rate_noise_rps": 0.002,
+}
+
+
+def test_r13_through_the_full_graph_matches_the_batch_engine_and_the_readme() -> None:
+    graph = evaluate("proposed", "graph", progress=False)
+    batch = evaluate("proposed", "batch", progress=False)
+    assert [(r.ident, sc, bool(ok), measured) for r, sc, ok, measured in graph] == [
+        (r.ident, sc, bool(ok), measured) for r, sc, ok, measured in batch
+    ]
+    failed = {r.ident for r, _, ok, _ in graph if not ok}
+    assert failed == KNOWN_FAILURES
+
+
+@pytest.mark.parametrize("surface", ["dry_asphalt", "wet_asphalt", "snow"])
+@pytest.mark.parametrize("vehicle", ["laden", "unladen"])
+@pytest.mark.parametrize("strategy", ["proposed", "friction_only"])
+@pytest.mark.parametrize("bias", [-0.3, 0.3])
+def test_adhesion_utilisation_with_sensor_errors(surface, vehicle, strategy, bias) -> None:
+    scenario, _ = load(f"r13_adhesion_{surface}_{vehicle}")
+    ov = {"plant": NOISE | {"sensor.accel_bias_mps2": bias}}
+    m = run_batch(scenario, strategy, overrides=ov).metrics
+    assert m["epsilon"] >= 0.75
+    assert m["wheel_lock_s"] == 0.0
