@@ -178,6 +178,9 @@ class BcuParams:
         "choked exhaust time constant of the absolute chamber pressure", 0.001, 5.0
     )
     atmospheric_pressure_pa: float = _p("ambient pressure (absolute)", 5e4, 1.2e5)
+    valve_latency_s: float = _p(
+        "time from the pressure sample to the valve acting on the new command", 0.0, 0.05
+    )
     pressure_deadband_pa: float = _p("pressure error below which the valve holds", 0.0, 2e5)
     # --- regenerative braking
     regen_ramp_nm_per_s: float = _p("max change of the regen request (shaft)", 1.0, 1e6)

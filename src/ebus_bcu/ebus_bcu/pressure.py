@@ -30,7 +30,12 @@ class ValveState:
 
 
 def predicted_pressure_pa(
-    cmd: int, pressure_pa: float, supply_pa: float, prev_cmd: int, p: BcuParams
+    cmd: int,
+    pressure_pa: float,
+    supply_pa: float,
+    prev_cmd: int,
+    p: BcuParams,
+    duration_s: float | None = None,
 ) -> float:
     """Pressure one cycle ahead if ``cmd`` is applied (gauge Pa).
 
@@ -40,7 +45,8 @@ def predicted_pressure_pa(
     """
     if cmd == VALVE_HOLD:
         return pressure_pa
-    flow_s = p.cycle_s - (p.valve_switch_s if cmd != prev_cmd else 0.0)
+    span = p.cycle_s if duration_s is None else duration_s
+    flow_s = span - (p.valve_switch_s if cmd != prev_cmd else 0.0)
     flow_s = max(flow_s, 0.0)
     atm = p.atmospheric_pressure_pa
     if cmd == VALVE_INFLATE:
@@ -68,6 +74,10 @@ def valve_for_target(
     """Next valve state for a chamber pressure target."""
     if vs.held_s + 1e-12 < p.valve_min_pulse_s:
         return ValveState(vs.cmd, vs.held_s + p.cycle_s)
+    if p.valve_latency_s > 0.0:  # the present state still acts until the new one arrives
+        pressure_pa = predicted_pressure_pa(
+            vs.cmd, pressure_pa, supply_pa, vs.cmd, p, p.valve_latency_s
+        )
     hold_err = abs(target_pa - pressure_pa)
     if hold_err <= p.pressure_deadband_pa:
         return command(vs, VALVE_HOLD, p)
