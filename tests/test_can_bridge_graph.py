@@ -1,15 +1,13 @@
 """HIL step: the MCU run outside ROS on a python-can bus, bridged into the realtime graph, stops the
 bus like the all-ROS graph (figures within 5 %).
 
-Figures are compared as medians over five runs of each: a realtime run is not reproducible
-(the ECUs' timers run free against the plant's) and the ABS limit cycle has more than one
-attractor. Most stops land at 14.41 or 14.63 m (MFDD about 7.73 or 7.86 m/s^2) with either MCU,
-but about one realtime stop in fifteen falls into a strongly oscillating front-axle cycle and
-needs 15-17 m (the lockstep batch too moves between attractors for a 2 ms change of the pedal
-rise time: the closed loop's sensitivity, not the bridge's). A median of five ignores up to two
-such stops; a mean, or two single runs, would not. Every run must stop, regenerate, and pass its
-messages through the bridge without echo conflicts, and no stop may be 25 % beyond the ROS
-runs' median (a BCU estimator ratchet once gave 21-22 m).
+Figures are compared as medians over three runs of each: a realtime run is not reproducible
+(the ECUs' timers run free against the plant's), so single stops scatter. Since the BCU allows
+for its actuation latency they scatter little (16 stops within 14.42-14.47 m); before, about one
+in fifteen fell into a strongly oscillating front-axle cycle and took 15-17 m, and a BCU
+estimator ratchet once gave 21-22 m. A median ignores one such stop in three. Every run must
+stop, regenerate, pass its messages through the bridge without echo conflicts, and stop within
+15 % of the ROS runs' median (room for an overloaded machine; the ratchet was +50 %).
 
 Both runs: realtime mode, one process, plant + BCU + VCU nodes, the MCAP recorder, metrics from
 the recording (what `ebus run` reports). In the bench run the ROS MCU node is replaced by
@@ -117,7 +115,7 @@ def realtime_run(tmp_path, bench: bool) -> tuple[dict, dict]:
     return compute_metrics(series_from_mcap(out)), info
 
 
-RUNS = 5  # per configuration, alternated so both see the same machine load
+RUNS = 3  # per configuration, alternated so both see the same machine load
 
 
 def test_bench_mcu_through_the_bridge_matches_the_ros_graph(tmp_path):
@@ -139,4 +137,4 @@ def test_bench_mcu_through_the_bridge_matches_the_ros_graph(tmp_path):
         assert statistics.median(b) == pytest.approx(statistics.median(a), rel=0.05), (key, b, a)
     d = statistics.median(m["stopping_distance_m"] for m in ros)
     for m in ros + hil:
-        assert m["stopping_distance_m"] <= 1.25 * d, [m["stopping_distance_m"] for m in ros + hil]
+        assert m["stopping_distance_m"] <= 1.15 * d, [m["stopping_distance_m"] for m in ros + hil]
