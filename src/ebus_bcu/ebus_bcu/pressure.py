@@ -7,6 +7,9 @@ the next sample with an orifice-shaped calibration of the chamber (choked fillin
 ``valve_exhaust_tau_s`` on the absolute pressure), charging the
 solenoid's switching time as lost flow time when the state changes, and picks the state whose
 prediction is nearest the target; within ``pressure_deadband_pa`` of the target it holds.
+The prediction starts from the pressure the present state will have reached when a new command
+acts (``valve_latency_s`` after the sample: solenoid and sample-to-command time): without it, a
+command one cycle late (as on a free-running bus) made the front-axle ABS oscillate.
 A state, once commanded, is kept at least ``valve_min_pulse_s``.
 """
 

@@ -116,11 +116,9 @@ class PlantSimulator:
         """What the I/O lines carry now (sensor errors and faults applied; the same object for
         every call within a cycle)."""
         if self._sensed is None or self._sensed[0] != self.cycle:
-            self._sensed = (self.cycle, self._with_faults(self._with_errors(self._ideal())))
+            ideal = sense(self.state, self.params, self.road)
+            self._sensed = (self.cycle, self._with_faults(self._with_errors(ideal)))
         return self._sensed[1]
-
-    def _ideal(self) -> Sensors:
-        return sense(self.state, self.params, self.road)
 
     def _with_errors(self, out: Sensors) -> Sensors:
         p = self.params
@@ -132,14 +130,12 @@ class PlantSimulator:
             or p.sensor_yaw_rate_noise_rps
         ):
             return out
-        g = self._rng.gauss
-        sw, sa, sp = (
-            p.sensor_wheel_speed_noise_rad_s,
-            p.sensor_accel_noise_mps2,
-            p.sensor_pressure_noise_pa,
+        g, sp = self._rng.gauss, p.sensor_pressure_noise_pa
+        wheels = tuple(
+            _keep_sign(w, w + g(0.0, p.sensor_wheel_speed_noise_rad_s))
+            for w in out.wheel_speed_rad_s
         )
-        wheels = tuple(_keep_sign(w, w + g(0.0, sw)) for w in out.wheel_speed_rad_s)
-        accel = out.accel_x_mps2 + p.sensor_accel_bias_mps2 + g(0.0, sa)
+        accel = out.accel_x_mps2 + p.sensor_accel_bias_mps2 + g(0.0, p.sensor_accel_noise_mps2)
         yaw = out.yaw_rate_rps + g(0.0, p.sensor_yaw_rate_noise_rps)
         chambers = tuple(max(0.0, c + g(0.0, sp)) for c in out.chamber_pressure_pa)
         foot = max(0.0, out.foot_valve_pressure_pa + g(0.0, sp))
