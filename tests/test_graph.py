@@ -15,7 +15,7 @@ import pytest
 
 from conftest import DOMAIN_ID
 from ebus_msgs_py.topics import CLOCK, DIAGNOSTICS, TOPIC_TABLE
-from ebus_sim.mcap_io import read_report
+from ebus_sim.mcap_io import ebus_metadata, read_report
 from ebus_sim.metrics import METRIC_KEYS
 from ebus_sim.run_cmd import run_scenario
 
@@ -154,6 +154,37 @@ def test_graph_recording_reads_back_with_two_independent_readers(short_run):
     params = params if isinstance(params, dict) else json.loads(params)
     assert params["bcu"]["strategy"] == "proposed"
     assert "vehicle.mass_kg" in params["plant"]
+
+
+def test_cli_run_param_sets_a_node_parameter_and_records_it(tmp_path):
+    """`ebus run --param` reaches the node (the sensor offset shows in the recorded
+    /io/imu) and the recording's metadata says so; a bad --param is refused by name."""
+    import subprocess
+    import sys
+
+    from ebus_sim.mcap_io import iter_messages
+
+    out = tmp_path / "biased.mcap"
+    cmd = [sys.executable, "-m", "ebus_sim.cli", "run", SHORT, "--out", str(out)]
+    res = subprocess.run(
+        [*cmd, "--param", "plant.sensor.accel_bias_mps2=0.5"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    params = ebus_metadata(out)["parameters"]
+    params = params if isinstance(params, dict) else json.loads(params)
+    assert params["plant"]["sensor.accel_bias_mps2"] == 0.5
+    first_imu = next(iter_messages(out, ["/io/imu"])).decoded
+    assert first_imu.linear_acceleration.x == pytest.approx(0.5, abs=0.05)  # coasting: ~0 + 0.5
+    for bad, named in (
+        ("plant.sensor.no_such_thing=1", "no_such_thing"),
+        ("plant.sensor.accel_bias_mps2=0.1,0.2", "one value per run"),
+    ):
+        res = subprocess.run([*cmd, "--param", bad], capture_output=True, text=True, timeout=120)
+        assert res.returncode == 2, res.stderr
+        assert named in res.stderr and "Traceback" not in res.stderr
 
 
 def test_cli_run_writes_metrics_json_and_mcap(tmp_path):

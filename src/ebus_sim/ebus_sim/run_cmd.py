@@ -173,6 +173,19 @@ def summary(o: RunOutcome) -> str:
     return "\n".join(lines)
 
 
+def parse_overrides(texts: list[str] | None) -> dict[str, dict[str, Any]]:
+    """``--param NODE.NAME=VALUE`` (repeatable) -> {node: {name: value}}; one value each."""
+    from ebus_sim.sweep import parse_param
+
+    out: dict[str, dict[str, Any]] = {}
+    for text in texts or []:
+        node, name, values = parse_param(text)
+        if len(values) != 1:
+            raise ValueError(f"--param {text!r}: one value per run (a grid is `ebus sweep`)")
+        out.setdefault(node, {})[name] = values[0]
+    return out
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     outcome = run_scenario(
         args.scenario,
@@ -182,6 +195,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         args.processes,
         args.engine,
         progress=sys.stderr.isatty() or args.progress,
+        overrides=parse_overrides(args.param) or None,
     )
     if args.metrics:
         from ebus_sim.metrics import write_metrics_json
@@ -248,6 +262,12 @@ def add_parser(sub) -> None:
         help="graph: ROS 2 nodes; batch: the same pure steps without ROS",
     )
     p.add_argument("--progress", action="store_true", help="show progress even when piped")
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NODE.NAME=VALUE",
+        help="set a node parameter for this run (repeatable), e.g. plant.sensor.accel_bias_mps2=0.3",
+    )
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser(
         "launch",
