@@ -242,9 +242,24 @@ def _cmd_launch(args: argparse.Namespace) -> int:
         f"first in another terminal and pass --wait-recorders 1.",
         file=sys.stderr,
     )
-    res = run_processes(scenario, strategy, args.mode, external_recorders=args.wait_recorders)
+    res = run_processes(
+        scenario,
+        strategy,
+        args.mode,
+        external_recorders=args.wait_recorders,
+        overrides=parse_overrides(args.param) or None,
+    )
     print(f"ebus launch: run ended after {res.wall_s:.2f} s wall", file=sys.stderr)
     return 0
+
+
+def _add_param_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NODE.NAME=VALUE",
+        help="set a node parameter for this run (repeatable), e.g. plant.sensor.accel_bias_mps2=0.3",
+    )
 
 
 def add_parser(sub) -> None:
@@ -262,12 +277,7 @@ def add_parser(sub) -> None:
         help="graph: ROS 2 nodes; batch: the same pure steps without ROS",
     )
     p.add_argument("--progress", action="store_true", help="show progress even when piped")
-    p.add_argument(
-        "--param",
-        action="append",
-        metavar="NODE.NAME=VALUE",
-        help="set a node parameter for this run (repeatable), e.g. plant.sensor.accel_bias_mps2=0.3",
-    )
+    _add_param_option(p)
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser(
         "launch",
@@ -284,6 +294,7 @@ def add_parser(sub) -> None:
         metavar="N",
         help="start only once N recorders (`ebus record`, started first) subscribed",
     )
+    _add_param_option(p)
     p.set_defaults(func=_cmd_launch)
     p = sub.add_parser("demo", help="the default demo: one stop with every strategy + report")
     p.add_argument("--scenario", default=DEMO_SCENARIO)
