@@ -378,6 +378,11 @@ def run_node(node_cls, args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # SIGINT shuts the context down from rclpy's signal handler; a message being taken at
+        # that moment raises ("Unable to convert call argument"): that is the stop, not a fault
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             if rclpy.ok():
