@@ -253,6 +253,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
+    except RuntimeError:
+        if rclpy.ok():  # not the SIGINT race of ecu_node.run_node: a real fault
+            raise
+        return 0
     finally:
         if node is not None:
             node.destroy_node()
