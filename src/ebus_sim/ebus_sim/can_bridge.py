@@ -32,7 +32,6 @@ import sys
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
 
 from ebus_msgs_py.can import (
     CanDecodeError,
@@ -202,38 +201,27 @@ def open_bus(interface: str, channel: str, bitrate: int | None = None, options: 
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    import signal
-
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
+
+    from ebus_sim.signals import rclpy_until_signal
 
     if not args.poll_ms > 0:
         raise ValueError(f"--poll-ms must be > 0, got {args.poll_ms}")
     core = BridgeCore(args.bus_nodes)
     bus = open_bus(args.interface, args.channel, args.bitrate, parse_bus_options(args.bus_option))
-    # SIGINT/SIGTERM only set a flag: the loop ends between two spins. rclpy's own handler
-    # shuts the context down from the signal, and a message being taken at that moment raised
-    # (seen: "Unable to convert call argument", a traceback and exit 1 instead of the counts).
-    stop = {"flag": False}
-
-    def on_signal(signum: int, frame: Any) -> None:
-        stop["flag"] = True
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
-        node = make_bridge_node(bus, core, args.poll_ms / 1000.0)
-        deadline = time.monotonic() + args.duration if args.duration else None
-        while not stop["flag"] and (deadline is None or time.monotonic() < deadline):
-            rclpy.spin_once(node, timeout_sec=0.05)
+        with rclpy_until_signal() as stopped:
+            try:
+                node = make_bridge_node(bus, core, args.poll_ms / 1000.0)
+                deadline = time.monotonic() + args.duration if args.duration else None
+                while not stopped() and (deadline is None or time.monotonic() < deadline):
+                    rclpy.spin_once(node, timeout_sec=0.05)
+            finally:
+                if node is not None:
+                    node.destroy_node()
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
         bus.shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
         sides = ", ".join(f"{s}:{core.side.get(s, '?')}" for s in core.senders)
         counts = ", ".join(f"{k} {v}" for k, v in core.counters.items())
         print(f"ebus can-bridge: {counts} (sides {sides})", file=sys.stderr)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -262,9 +261,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    import rclpy
     from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
+
+    from ebus_sim.signals import rclpy_until_signal
 
     rows = resolve_topics(args.topics)
     out = Path(args.out)
@@ -273,47 +272,38 @@ def run_record(args: argparse.Namespace) -> int:
     if args.duration is not None and args.duration <= 0:
         raise ValueError(f"--duration {args.duration}: must be > 0")
     metadata = _read_metadata(args.metadata) if args.metadata else None
-    stop = {"flag": False}
-
-    def on_signal(signum: int, frame: Any) -> None:
-        stop["flag"] = True
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
     counts: dict[str, int] = {}
-    # EventsExecutor: ~5x the message rate of SingleThreadedExecutor here (spin_once in this
-    # thread only; its spin() in a second thread hangs at shutdown).
-    executor = EventsExecutor()
-    try:
-        recorder = Recorder(out, rows, metadata=metadata, lockstep=args.lockstep)
-        executor.add_node(recorder)
-        print(
-            f"ebus record: recording {len(rows)} topics to {out}; Ctrl-C to stop",
-            file=sys.stderr,
-            flush=True,
-        )
-        end = time.monotonic() + args.duration if args.duration else None
-        tty = sys.stderr.isatty()
-        shown = time.monotonic()
-        while not stop["flag"] and (end is None or time.monotonic() < end):
-            executor.spin_once(timeout_sec=0.1)
-            if tty and time.monotonic() - shown > 1.0:
-                shown = time.monotonic()
-                print(f"\r  {recorder.total} messages", end="", file=sys.stderr, flush=True)
-        if tty:
-            print(file=sys.stderr)
-        # What DDS already holds is written; a graph still publishing delays the stop <= 3 s.
-        drain(executor, recorder, quiet_s=0.3, max_s=3.0)
-    finally:
-        if recorder is not None:
-            counts = recorder.counts
-            executor.remove_node(recorder)
-            recorder.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
+    with rclpy_until_signal() as stopped:
+        # EventsExecutor: ~5x the message rate of SingleThreadedExecutor here (spin_once in this
+        # thread only; its spin() in a second thread hangs at shutdown).
+        executor = EventsExecutor()
+        try:
+            recorder = Recorder(out, rows, metadata=metadata, lockstep=args.lockstep)
+            executor.add_node(recorder)
+            print(
+                f"ebus record: recording {len(rows)} topics to {out}; Ctrl-C to stop",
+                file=sys.stderr,
+                flush=True,
+            )
+            end = time.monotonic() + args.duration if args.duration else None
+            tty = sys.stderr.isatty()
+            shown = time.monotonic()
+            while not stopped() and (end is None or time.monotonic() < end):
+                executor.spin_once(timeout_sec=0.1)
+                if tty and time.monotonic() - shown > 1.0:
+                    shown = time.monotonic()
+                    print(f"\r  {recorder.total} messages", end="", file=sys.stderr, flush=True)
+            if tty:
+                print(file=sys.stderr)
+            # What DDS already holds is written; a graph still publishing delays the stop <= 3 s.
+            drain(executor, recorder, quiet_s=0.3, max_s=3.0)
+        finally:
+            if recorder is not None:
+                counts = recorder.counts
+                executor.remove_node(recorder)
+                recorder.destroy_node()
+            executor.shutdown()
     total = sum(counts.values())
     print(f"ebus record: wrote {total} messages to {out}", file=sys.stderr)
     for name, n in counts.items():

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -319,68 +318,57 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run_replay(args: argparse.Namespace) -> int:
-    import rclpy
     from rclpy.duration import Duration
     from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    stop = {"flag": False}
+    from ebus_sim.signals import rclpy_until_signal
 
-    def on_signal(signum: int, frame: Any) -> None:
-        stop["flag"] = True
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    executor = EventsExecutor()
     replayer = None
-    try:
-        replayer = Replayer(
-            args.file,
-            rate=args.rate,
-            loop=args.loop,
-            topics=args.topics,
-            start_s=args.start,
-            clock=args.clock,
-            delay_s=args.delay,
-            match_timeout_s=args.match_timeout,
-        )
-        executor.add_node(replayer)
-        if replayer.truncated:
-            print(f"ebus replay: warning: {replayer.report.describe()}", file=sys.stderr)
-        span = (replayer.items[-1].log_time_ns - replayer.items[0].log_time_ns) / 1e9
-        print(
-            f"ebus replay: {len(replayer.items)} messages on {len(replayer.publishers_by_topic)} "
-            f"topics, {span:.2f} s of log time at rate {args.rate:g}",
-            file=sys.stderr,
-            flush=True,
-        )
-        matched = replayer.wait_for_subscribers(
-            executor, SETTLE_S, lambda: stop["flag"], args.wait_node
-        )
-        if not matched and args.wait_node and not stop["flag"]:
-            missing = [n for n in args.wait_node if not replayer.nodes_ready([n])]
-            raise McapFileError(
-                f"--wait-node: {missing or args.wait_node} not discovered and matched within "
-                f"{args.match_timeout:g} s; nothing replayed"
+    with rclpy_until_signal() as stopped:
+        executor = EventsExecutor()
+        try:
+            replayer = Replayer(
+                args.file,
+                rate=args.rate,
+                loop=args.loop,
+                topics=args.topics,
+                start_s=args.start,
+                clock=args.clock,
+                delay_s=args.delay,
+                match_timeout_s=args.match_timeout,
             )
-        stats = replayer.play(executor, stop=lambda: stop["flag"], wait=False)
-        stats.matched = matched
-        if not stats.matched:
+            executor.add_node(replayer)
+            if replayer.truncated:
+                print(f"ebus replay: warning: {replayer.report.describe()}", file=sys.stderr)
+            span = (replayer.items[-1].log_time_ns - replayer.items[0].log_time_ns) / 1e9
             print(
-                f"ebus replay: warning: not every subscriber matched: {replayer.unmatched()}",
+                f"ebus replay: {len(replayer.items)} messages on {len(replayer.publishers_by_topic)} "
+                f"topics, {span:.2f} s of log time at rate {args.rate:g}",
                 file=sys.stderr,
+                flush=True,
             )
-        # Let reliable readers fetch what is still in flight before the publishers go away.
-        for pub in replayer.publishers_by_topic.values():
-            pub.wait_for_all_acked(Duration(seconds=2))
-    finally:
-        if replayer is not None:
-            executor.remove_node(replayer)
-            replayer.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
+            matched = replayer.wait_for_subscribers(executor, SETTLE_S, stopped, args.wait_node)
+            if not matched and args.wait_node and not stopped():
+                missing = [n for n in args.wait_node if not replayer.nodes_ready([n])]
+                raise McapFileError(
+                    f"--wait-node: {missing or args.wait_node} not discovered and matched within "
+                    f"{args.match_timeout:g} s; nothing replayed"
+                )
+            stats = replayer.play(executor, stop=stopped, wait=False)
+            stats.matched = matched
+            if not stats.matched:
+                print(
+                    f"ebus replay: warning: not every subscriber matched: {replayer.unmatched()}",
+                    file=sys.stderr,
+                )
+            # Let reliable readers fetch what is still in flight before the publishers go away.
+            for pub in replayer.publishers_by_topic.values():
+                pub.wait_for_all_acked(Duration(seconds=2))
+        finally:
+            if replayer is not None:
+                executor.remove_node(replayer)
+                replayer.destroy_node()
+            executor.shutdown()
     print(
         f"ebus replay: published {stats.total} messages in {stats.wall_s:.2f} s"
         + (f" ({stats.loops} loops)" if args.loop else ""),
