@@ -22,6 +22,16 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
 
+#: Sensor noise of the plant's I/O lines (``plant`` overrides, ROS names), the "realistic"
+#: values ebus_abs_ws/params/plant_*.yaml quote (assumed); the accelerometer offset is per test.
+REALISTIC_SENSOR_NOISE = {
+    "sensor.wheel_speed_noise_rad_s": 0.1,
+    "sensor.accel_noise_mps2": 0.05,
+    "sensor.pressure_noise_pa": 2000.0,
+    "sensor.yaw_rate_noise_rps": 0.002,
+}
+
+
 @pytest.fixture
 def ros_context() -> Iterator[object]:
     """A fresh rclpy Context on this process's domain, shut down after the test."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import REALISTIC_SENSOR_NOISE
 from ebus_bcu import estimation as est
 from ebus_bcu.bcu import BcuInputs, initial_state, step
 from ebus_bcu.design_model import BusConfig, simulate_stop
@@ -127,15 +128,9 @@ def test_abs_keeps_its_figures_with_an_accelerometer_offset() -> None:
     from ebus_sim.scenario import load
 
     scenario, _ = load("snow_50_laden")
-    noise = {
-        "sensor.wheel_speed_noise_rad_s": 0.1,
-        "sensor.accel_noise_mps2": 0.05,
-        "sensor.pressure_noise_pa": 2000.0,
-        "sensor.yaw_rate_noise_rps": 0.002,
-    }
     eps = {}
     for bias in (0.0, 0.3):
-        ov = {"plant": noise | {"sensor.accel_bias_mps2": bias}}
+        ov = {"plant": REALISTIC_SENSOR_NOISE | {"sensor.accel_bias_mps2": bias}}
         eps[bias] = run_batch(scenario, "friction_only", overrides=ov).metrics["epsilon"]
     assert eps[0.3] >= 0.75
     assert eps[0.3] == pytest.approx(eps[0.0], abs=0.02)

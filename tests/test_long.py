@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import pytest
 
+from conftest import REALISTIC_SENSOR_NOISE
 from ebus_sim.batch import run_batch
 from ebus_sim.r13 import evaluate
 from ebus_sim.scenario import load
@@ -19,12 +20,6 @@ from ebus_sim.scenario import load
 pytestmark = pytest.mark.slow
 
 KNOWN_FAILURES = {"5.3.2 high -> low transition", "5.3.4 split mu, driver correcting"}
-NOISE = {
-    "sensor.wheel_speed_noise_rad_s": 0.1,
-    "sensor.accel_noise_mps2": 0.05,
-    "sensor.pressure_noise_pa": 2000.0,
-    "sensor.yaw_rate_noise_rps": 0.002,
-}
 
 
 def test_r13_through_the_full_graph_matches_the_batch_engine_and_the_readme() -> None:
@@ -43,7 +38,7 @@ def test_r13_through_the_full_graph_matches_the_batch_engine_and_the_readme() ->
 @pytest.mark.parametrize("bias", [-0.3, 0.3])
 def test_adhesion_utilisation_with_sensor_errors(surface, vehicle, strategy, bias) -> None:
     scenario, _ = load(f"r13_adhesion_{surface}_{vehicle}")
-    ov = {"plant": NOISE | {"sensor.accel_bias_mps2": bias}}
+    ov = {"plant": REALISTIC_SENSOR_NOISE | {"sensor.accel_bias_mps2": bias}}
     m = run_batch(scenario, strategy, overrides=ov).metrics
     assert m["epsilon"] >= 0.75
     assert m["wheel_lock_s"] == 0.0

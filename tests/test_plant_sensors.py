@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import pytest
 
+from conftest import REALISTIC_SENSOR_NOISE
 from ebus_plant.params import default_params_path, load_plant_params
 from ebus_plant.plant import sense
 from ebus_plant.simulator import PlantSimulator
@@ -17,12 +18,7 @@ from ebus_sim.scenario import load
 
 BASE = load_plant_params(default_params_path("laden"))
 COAST = {"initial_speed_kmh": 50.0, "road": {"surface": "dry_asphalt"}, "duration_s": 60.0}
-REALISTIC = {  # the "realistic" values the parameter files quote (assumed)
-    "sensor_wheel_speed_noise_rad_s": 0.1,
-    "sensor_accel_noise_mps2": 0.05,
-    "sensor_pressure_noise_pa": 2000.0,
-    "sensor_yaw_rate_noise_rps": 0.002,
-}
+REALISTIC = {k.replace(".", "_", 1): v for k, v in REALISTIC_SENSOR_NOISE.items()}  # field names
 N_CYCLES = 3000
 
 
@@ -88,8 +84,7 @@ def test_abs_keeps_its_figures_with_realistic_sensor_noise() -> None:
     speeds, pressures, accelerometer and gyro the proposed law still uses the adhesion
     (epsilon >= 0.9, ideal: 0.979) and locks no wheel."""
     scenario, _ = load("wet_asphalt_50_laden")
-    plant = {k.replace("sensor_", "sensor.", 1): v for k, v in REALISTIC.items()}
-    m = run_batch(scenario, "proposed", overrides={"plant": plant}).metrics
+    m = run_batch(scenario, "proposed", overrides={"plant": REALISTIC_SENSOR_NOISE}).metrics
     assert m["stopped"]
     assert m["epsilon"] >= 0.9
     assert m["wheel_lock_s"] == 0.0
