@@ -64,13 +64,13 @@ def synthetic(t: float, v: float, rear_slip: float, drive_nm: float, regen_nm: f
 @pytest.mark.parametrize("strategy", ["proposed", "proposed_plus", "regen_only"])
 def test_no_windup_when_the_motor_saturates(strategy: str) -> None:
     """1.5 s with the rear wheels deep in slip and the motor pinned at its limit (its small
-    drive limit; regen_only never drives: 0 N m), then the slip falls below lambda*: the request
+    drive limit; regen_only and proposed_plus never drive: 0 N m), then the slip falls below lambda*: the request
     must leave the limit at once."""
     p = replace(load_bcu_params(), strategy=strategy)
     s = initial_state(p)
     t, v = 0.0, 14.0
     hi = 300.0
-    limit = 0.0 if strategy == "regen_only" else hi
+    limit = 0.0 if strategy in ("regen_only", "proposed_plus") else hi  # these never drive
     outs = []
     for _ in range(150):
         s, o = step(s, synthetic(t, v, 0.4, hi, 2500.0), p)

@@ -70,9 +70,9 @@ def test_proposed_at_least_as_good_as_friction_only(paper_runs, surface, vehicle
 
 @pytest.mark.parametrize("surface", SURFACES)
 @pytest.mark.parametrize("vehicle", LOADS)
-def test_regen_bias_recovers_energy_during_abs(paper_runs, surface, vehicle) -> None:
+def test_steady_share_recovers_energy_during_abs(paper_runs, surface, vehicle) -> None:
     """The pitfall measured on the plant: proposed's motor modulates around zero (on snow it
-    ends up net negative: T_dyna < 0 on average); proposed_plus's regen bias and adaptive de-bias
+    ends up net negative: T_dyna < 0 on average); proposed_plus's steady share on the motor and adaptive de-bias
     recover energy on every surface without giving up adhesion, in the paper's conditions (on the
     shipped bus the noisy inputs keep `proposed`'s motor braking too: the two recover alike)."""
     runs = paper_runs

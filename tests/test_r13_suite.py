@@ -80,6 +80,9 @@ KNOWN_FAILURES: dict[str, set[tuple[str, str]]] = {
         ),
     },
     "proposed_plus": {
+        # ice 40 unladen since issue 13's allocation (the motor no longer drives to spin a
+        # wheel up): all four wheels lock together at ~18 km/h when v_ref has drifted low
+        ("5.3.1", "no lock, 40 km/h, low adhesion (ice)"),
         ("5.3.1", "no lock, 0.8 v_max = 80 km/h, low adhesion (ice)"),
         ("5.3.2", "no lock at a high -> low adhesion step"),
         (

@@ -86,7 +86,6 @@ bcu:
     pid_ki_nm_per_s: 25000.0                # assumed: integral time 0.2 s
     pid_kd_nm_s: 0.0                        # assumed: no derivative (noisy slip rate)
     # --- proposed_plus
-    regen_bias_nm: 300.0                    # assumed: ~11 % of the motor's 2800 N m peak
     bias_adapt_tau_s: 0.3                   # assumed: learns the T_steady error in ~0.3 s
     gma_rate_nm_per_s: 10000.0              # assumed: yaw-moment build-up delay, ~2.4 bar/s of front left/right difference (split mu 50 km/h: yaw 0.10 rad/s, z 0.48; uniform roads unchanged)
     # --- fail-safe

@@ -19,7 +19,8 @@ Strategies (``params.strategy``; each module's docstring has the detail):
 
 - ``proposed`` (the paper): phase-plane T_opt per wheel; the motor delivers the common part of
   the rear T_dyna, the pneumatic brake the rest.
-- ``proposed_plus``: proposed with a regen bias and an adaptive de-bias of T_steady.
+- ``proposed_plus``: proposed with the rear steady torque on the motor (within the envelope the
+  MCU reports each cycle) and an adaptive de-bias of T_steady.
 - ``friction_only`` (commercial practice): rule-based pneumatic ABS, regen ramped out.
 - ``regen_only``: rear ABS by the motor alone (PID on slip), rule-based pneumatic front.
 - ``no_abs``: reference: driver pressure straight through, no motor request.

@@ -198,9 +198,6 @@ class BcuParams:
     pid_ki_nm_per_s: float = _p("integral gain", 0.0, 1e7)
     pid_kd_nm_s: float = _p("derivative gain", 0.0, 1e5)
     # --- proposed_plus
-    regen_bias_nm: float = _p(
-        "fixed regen bias of the motor during ABS (shaft, magnitude)", 0.0, 4000.0
-    )
     bias_adapt_tau_s: float = _p(
         "time constant of the adaptive de-bias of T_steady (0 = off)", 0.0, 10.0
     )

@@ -59,9 +59,17 @@ class Proposed:
     name = "proposed"
     adapt_bias = False  # proposed_plus: learn T_steady's error from T_dyna
 
-    def rear_common_nm(self, common_nm: float, p: BcuParams) -> float:
-        """The per rear wheel torque the motor delivers in rear ABS (braking positive)."""
-        return common_nm
+    def rear_motor_wheel_nm(
+        self,
+        rear_abs: list[int],
+        est: Estimate,
+        sup: Supervision,
+        memory: ControlMemory,
+        p: BcuParams,
+    ) -> float:
+        """The per rear wheel torque the motor delivers in rear ABS (braking positive): the
+        paper's allocation, the common part of the rear wheels' T_dyna (negative: it drives)."""
+        return sum(est.t_dyna_nm[i] for i in rear_abs) / len(rear_abs)
 
     def command(
         self,
@@ -76,7 +84,7 @@ class Proposed:
         fl, fr, gma_s = front_targets_nm(est, memory, p)
         rear_abs = [i for i in REAR if memory.abs_active[i]]
         if rear_abs:
-            common = self.rear_common_nm(sum(est.t_dyna_nm[i] for i in rear_abs) / len(rear_abs), p)
+            common = self.rear_motor_wheel_nm(rear_abs, est, sup, memory, p)
             motor = clip(shaft_torque_nm(common, p), sup.shaft_min_nm, sup.shaft_max_nm)
             mode = REQUEST_ABS
         else:

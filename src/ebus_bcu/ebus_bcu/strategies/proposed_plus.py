@@ -1,26 +1,71 @@
-"""``proposed_plus``: ``proposed`` and two documented additions.
+"""``proposed_plus`` (beyond the paper): ``proposed`` with an allocation that regenerates while it
+modulates, and an adaptive de-bias of T_steady.
 
-(a) A fixed regen bias: the motor takes ``regen_bias_nm`` (shaft) of the rear steady torque off
-the pneumatic brake, so it regenerates while it modulates. (b) An adaptive de-bias of T_steady:
-the low-passed T_dyna of each wheel (time constant ``bias_adapt_tau_s``) is moved into its
-steady target. When T_steady is overestimated (mass, load share, lagging pneumatic) T_dyna is
-negative on average and the motor of ``proposed`` drives; (b) learns that error so T_dyna
-averages to zero.
+(a) **Steady share on the motor.** In rear ABS the motor carries as much of the rear axle's
+steady torque as it can this cycle, and the dynamic part on top, within its range:
+
+    capacity  C = -shaft_min_nm * i / 2          per rear wheel, this cycle's MCU envelope
+                                                 (AvailRegenTorque: torque, power, low-speed
+                                                 fade, BMS charge limit) and VCU allowance
+    share     S = min(max(min(T_st,rl, T_st,rr), 0), C)
+    motor     M = clip(S + mean(T_dyna of the rear wheels in ABS), 0, C)
+    valves    P_i = T_opt,i - M                  (each rear wheel)
+
+The differential gives both rear wheels the same motor torque, so the motor's share is bounded
+by the lower rear steady torque: the left/right difference stays with the valves, as does what
+exceeds the motor's range. A release (T_dyna < 0) is taken by the motor first (it can drop its
+whole share within a few ms, faster than any valve exhausts); an apply beyond the capacity goes
+to the valves. The motor never drives here (M >= 0), so it never takes energy from the battery
+to release a wheel. The share follows the reported capacity every cycle: as the bus slows, the
+power-limited capacity rises and the motor takes torque off the valves; in the low-speed fade it
+gives it back. (b) **Adaptive de-bias:** the low-passed T_dyna of each wheel (time constant
+``bias_adapt_tau_s``) is moved into its steady target, so an overestimated T_steady (mass, load
+share, lagging pneumatic) no longer leaves T_dyna negative on average.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from ebus_bcu.strategies.base import REAR, clip, rear_wheel_torque_nm
 from ebus_bcu.strategies.proposed import Proposed
 
 if TYPE_CHECKING:
     from ebus_bcu.params import BcuParams
+    from ebus_bcu.stages.estimate import Estimate
+    from ebus_bcu.stages.supervise import Supervision
+    from ebus_bcu.strategies.base import ControlMemory
+
+
+def rear_steady_nm(i: int, est: Estimate, memory: ControlMemory) -> float:
+    """The steady part of rear wheel i's target: T_steady filtered + learnt bias in ABS, else
+    the driver's demand (the wheel is not modulated)."""
+    if memory.abs_active[i]:
+        return memory.t_steady_filt_nm[i] + memory.dyna_bias_nm[i]
+    return est.demand_nm[i]
+
+
+def motor_share_nm(
+    rear_abs: list[int], est: Estimate, sup: Supervision, memory: ControlMemory, p: BcuParams
+) -> float:
+    """Per rear wheel motor torque (braking positive) of allocation (a), module docstring."""
+    capacity = max(rear_wheel_torque_nm(sup.shaft_min_nm, p), 0.0)
+    steady = min(rear_steady_nm(i, est, memory) for i in REAR)
+    share = clip(steady, 0.0, capacity)
+    dyna = sum(est.t_dyna_nm[i] for i in rear_abs) / len(rear_abs)
+    return clip(share + dyna, 0.0, capacity)
 
 
 class ProposedPlus(Proposed):
     name = "proposed_plus"
     adapt_bias = True
 
-    def rear_common_nm(self, common_nm: float, p: BcuParams) -> float:
-        return common_nm + p.regen_bias_nm * p.driveline_ratio / 2.0
+    def rear_motor_wheel_nm(
+        self,
+        rear_abs: list[int],
+        est: Estimate,
+        sup: Supervision,
+        memory: ControlMemory,
+        p: BcuParams,
+    ) -> float:
+        return motor_share_nm(rear_abs, est, sup, memory, p)
