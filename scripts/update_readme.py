@@ -2,7 +2,7 @@
 """Regenerate the generated blocks of the docs pages: the topic table (always, from the code),
 and optionally the results, robustness, R13 and bench blocks from files written by `ebus`
 (--results F.md, --robustness F.md from `ebus robustness --markdown`, --r13 F.json from
-`ebus r13 --strategy all --json F.json`, --bench F.txt). --check writes nothing and fails if a
+`ebus r13 --strategy all --json F.json`, --bench F.txt, --regen-mc F.md). --check writes nothing and fails if a
 page is stale.
 
 A block sits between `<!-- NAME:start -->` and `<!-- NAME:end -->` in the page BLOCKS names:
@@ -12,7 +12,9 @@ A block sits between `<!-- NAME:start -->` and `<!-- NAME:end -->` in the page B
 - robustness (docs/RESULTS.md): the `ebus robustness --markdown` table (ECU beliefs wrong);
 - r13-summary (README.md): requirement x strategy, pass/fail, made from the `ebus r13` rows;
 - r13 (docs/R13.md): every `ebus r13` row with its measured values, per strategy;
-- bench (docs/SPEED.md): the output of `ebus bench`, put in a code fence.
+- bench (docs/SPEED.md): the output of `ebus bench`, put in a code fence;
+- regen-mc (README.md): regeneration during ABS, shipped parameters and the Monte Carlo study
+  (`scripts/regen_mc.sh` writes it with --regen-mc F.md from `scripts/regen_mc.py`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ BLOCKS = {
     "r13-summary": "README.md",
     "r13": "docs/R13.md",
     "bench": "docs/SPEED.md",
+    "regen-mc": "README.md",
 }
 
 
@@ -51,6 +54,7 @@ def main() -> None:
     ap.add_argument("--robustness", type=Path, help="Markdown to put in the robustness block")
     ap.add_argument("--r13", type=Path, help="`ebus r13 --json` rows for the R13 blocks")
     ap.add_argument("--bench", type=Path, help="text to put in the bench block")
+    ap.add_argument("--regen-mc", type=Path, help="Markdown for the regen-mc block (regen_mc.py)")
     ap.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is stale")
     args = ap.parse_args()
     bodies = {"topic-table": markdown_table()}
@@ -66,6 +70,8 @@ def main() -> None:
         bodies["r13"] = detail_markdown(rows)
     if args.bench:
         bodies["bench"] = "```\n" + args.bench.read_text() + "```\n"
+    if args.regen_mc:
+        bodies["regen-mc"] = args.regen_mc.read_text()
     stale = []
     for name, body in bodies.items():
         page = ROOT / BLOCKS[name]
