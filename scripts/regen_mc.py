@@ -141,7 +141,9 @@ def figure(rows: list[dict], path: Path) -> None:
     order = _order(g)
     scens = list(dict.fromkeys(s for s, _ in order))
     strats = list(dict.fromkeys(k for _, k in order))
-    fig, axes = plt.subplots(len(PANELS), len(scens), figsize=(4.2 * len(scens), 8.5), squeeze=False)
+    fig, axes = plt.subplots(
+        len(PANELS), len(scens), figsize=(4.2 * len(scens), 8.5), squeeze=False
+    )
     for col, scen in enumerate(scens):
         for row, (key, label, scale) in enumerate(PANELS):
             ax = axes[row][col]
@@ -155,7 +157,9 @@ def figure(rows: list[dict], path: Path) -> None:
                 showfliers=True,
                 flierprops={"markersize": 2},
             )
-            ax.set_xticks(range(1, len(strats) + 1), [s.replace("_", "\n") for s in strats], fontsize=8)
+            ax.set_xticks(
+                range(1, len(strats) + 1), [s.replace("_", "\n") for s in strats], fontsize=8
+            )
             ax.grid(True, axis="y", alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)
@@ -193,8 +197,7 @@ def main() -> int:
             "Shipped parameters, one stop each (batch engine):\n\n"
             + nominal_markdown()
             + f"\nMonte Carlo, {n} points per surface and strategy "
-            "(`ebus_abs_ws/studies/regen_abs_mc.yaml`):\n\n"
-            + text
+            "(`ebus_abs_ws/studies/regen_abs_mc.yaml`):\n\n" + text
         )
     if args.markdown:
         args.markdown.write_text(text)
