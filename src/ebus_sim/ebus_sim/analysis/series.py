@@ -71,6 +71,7 @@ class RunSeries:
     mu_peak: np.ndarray | None = None  # (N, 4) road peak friction under each wheel
     slip_opt: np.ndarray | None = None  # (N, 4) slip of that peak (Surface.lambda_peak)
     applied_brake_torque_nm: np.ndarray | None = None  # (N, 4) plant.Truth, braking positive
+    normal_load_n: np.ndarray | None = None  # (N, 4) tyre normal load F_z (>= 0), /plant/tyres
     lambda_star: float | np.ndarray | None = None  # the BCU's target slip: scalar, (N,), (N, 4)
     strategy: str = ""
     scenario: str = ""
@@ -350,6 +351,7 @@ def series_from_mcap(path: str | os.PathLike, report: Any = None) -> RunSeries:
         mu_peak=_per_wheel(rs, "mu_peak_{}"),
         slip_opt=_per_wheel(rs, "slip_opt_{}"),
         applied_brake_torque_nm=_per_wheel(rs, "applied_brake_torque_{}_nm"),
+        normal_load_n=rs.wheels(T.PLANT_TYRES, "effort"),
         lambda_star=float(lam) if isinstance(lam, int | float) else None,
         strategy=str(meta.get("strategy", "")),
         scenario=_scenario_name(meta.get("scenario", ""), str(path)),

@@ -167,6 +167,7 @@ class _Recorder:
             ("mu_peak", tr.mu_peak),
             ("slip_opt", tr.slip_opt),
             ("applied_brake_torque_nm", tr.applied_brake_torque_nm),
+            ("normal_load_n", tr.normal_load_n),
             ("reservoir_pressure_pa", tr.reservoir_pressure_pa),
             ("air_used_nl", tr.air_used_nl),
             ("reservoir_free_air_nl", tr.reservoir_free_air_nl),
