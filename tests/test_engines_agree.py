@@ -118,6 +118,7 @@ def test_graph_and_batch_give_the_same_metrics(scenario, strategy, scenario_file
     m = b.metrics
     assert m["max_slip"]["fl"] is not None and m["air_used_nl"] is not None
     assert m["abs_active_s"] is not None and m["bcu_abs_active_s"] is not None
+    assert b.series.normal_load_n is not None and m["regen_potential_j"] is not None
     if strategy == "no_abs":
         assert m["bcu_abs_active_s"] == 0.0
     else:

@@ -70,7 +70,21 @@ def test_constant_deceleration_closed_forms():
     assert m["air_used_share"] == pytest.approx(m["air_used_nl"] / 575.0, rel=1e-12)
     # no plant parameters with the run: no k_M, and the note says so
     assert m["epsilon"] is None and m["k_m"] is None and "plant parameters" in m["notes"]["epsilon"]
-    assert set(m["notes"]) == {"epsilon", "k_m", "slip_rms", "slip_target_rms", "bcu_abs_warning_s"}
+    assert "plant parameters" in m["notes"]["regen_potential_j"]
+    assert m["regen_potential_j"] is None and m["regen_share"] is None
+    assert set(m["notes"]) == {
+        "epsilon",
+        "k_m",
+        "slip_rms",
+        "slip_target_rms",
+        "bcu_abs_warning_s",
+        "regen_potential_j",
+        "regen_share",
+    }
+    # no truth ABS: all the energy is before ABS
+    assert m["regen_energy_j"] > 0
+    assert m["regen_pre_abs_j"] == m["regen_energy_j"]
+    assert m["regen_abs_j"] == m["regen_post_abs_j"] == 0.0
     assert set(METRIC_KEYS) <= set(m)
 
 

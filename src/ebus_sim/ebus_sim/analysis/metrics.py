@@ -37,6 +37,48 @@ Definitions (all times from the recording's simulated clock; thresholds in `Metr
   ``RunSeries.net_energy_in_j()[-1]``, i.e. -delta of the plant's
   ``battery_net_discharge_energy_j`` (integral of V * I, positive = discharge), or of
   ``battery_discharge_power_w`` integrated at the recorded rate where only that is recorded.
+- regen_pre_abs_j, regen_abs_j, regen_post_abs_j (our definition): regen_energy_j split at the
+  truth ABS phase (abs_active_s below, any wheel), same source and sign (differences of
+  ``RunSeries.net_energy_in_j()``): ABS entry = the first sample with any wheel under
+  anti-lock control, exit = the end of the last such sample (the next sample's time: each
+  sample counts until the next, as in abs_active_s); "during ABS" is everything between them,
+  gaps between releases included. Without truth ABS all of it is before and the other two
+  are 0.0. The three sum to regen_energy_j (to rounding).
+- regen_potential_j (our definition): the most energy the motor and battery could have taken,
+  at the battery terminals, along this run's own speed trace: the integral over the run
+  (trapezoid over the samples) of
+    P = min(T* omega_m eta(T*, omega_m), P_chg(SOC)),   T* = min(T_env, T_tyre, T_trace) >= 0,
+  at each sample, with
+  omega_m = max(v_x, 0) i / r: the vehicle's speed, not a wheel's (wheel slip earns nothing);
+  T_env = the plant's regen envelope at omega_m (``ebus_plant.motor.torque_limits_nm``: T_max
+  below base speed, P_max / omega above, the low-speed regen fade, and the battery's charge
+  power through the efficiency map) with the charge power limit P_chg(SOC) of
+  ``ebus_plant.battery.power_limits_w`` (power and current limits, OCV from
+  ``open_circuit_voltage_v``) at the sample's SOC;
+  T_tyre = 2 min(mu_rl F_z,rl, mu_rr F_z,rr) r / i: the rear axle at the road's peak friction
+  (mu_peak and the normal loads of /plant/tyres under each rear wheel); the open differential
+  gives both rear wheels the same torque, so the side with less grip sets it;
+  T_trace = max(0, m_eq (-dv_x/dt) - F_drag - F_roll) r / i: the braking the trace itself
+  needed, so the potential never exceeds the stop's own braking: m_eq = m + (2 J_w,front +
+  2 J_w,rear + J_m i^2) / r^2 (body, wheel spins and rotor, as the plant's kinetic energy),
+  dv_x/dt by central differences (``numpy.gradient``), F_drag = 0.5 rho C_D A v_x^2
+  (``ebus_plant.body.air_drag_n``), F_roll = f_r sum F_z (the rolling resistance moments of
+  ``ebus_plant.tyre``, over r): what drag and rolling resistance took needed no brake;
+  eta = the plant's motor + inverter efficiency map, generating (electrical = mech * eta).
+  m, J, r, i (gearbox x final drive), rho C_D A, f_r, T_max, P_max, the fade speeds, the map
+  and the battery's limits and OCV table are the run's plant parameters
+  (``RunSeries.parameters``; units and sources in ebus_abs_ws/params/plant_*.yaml). The plant
+  has no driveline efficiency parameter (gears and differential are lossless; the half-shafts'
+  damping dissipates only while they twist), so none enters P. The MCU reports the same
+  envelope shape (T_max, P_max, fade: tests/test_mcu_calibration.py) but turns the charge
+  power limit into torque with its constant efficiency 0.96, above the map's top (95.9 %):
+  where the battery limits, the MCU offers 1 % (above 150 rad/s) to 5 % (near 90 rad/s) less
+  regen torque than T_env (tests/test_regen_potential.py); the potential is the plant's, a
+  bound a controller that respects the MCU cannot quite reach. None with a note when the run
+  lacks its plant parameters, SOC, peak friction or normal loads. `regen_potential` gives the
+  per-sample bounds and power.
+- regen_share: regen_energy_j / regen_potential_j; None when the potential is below
+  ``regen_share_min_potential_j`` (1 kJ: a run without braking).
 - abs_active_s (truth, per wheel in abs_active_s_per_wheel; any wheel for the total): time a
   wheel is under anti-lock control, told from what the plant applies, whichever actuator does
   it (valves, motor or both). After brake onset and while the pedal is applied and the bus
@@ -96,6 +138,7 @@ from typing import Any
 
 import numpy as np
 
+from ebus_msgs_py import topics as T
 from ebus_msgs_py.topics import WHEELS
 from ebus_sim.analysis.series import RunSeries, series_from_mcap
 
@@ -143,6 +186,9 @@ class MetricParams:
     r13_v_high_mps: float = 45.0 * KMH  # UN R13 Annex 13
     r13_v_low_mps: float = 15.0 * KMH
     r13_constant_s: float = 0.849
+    # regen_share only against a potential of at least 1 kJ (assumed: an emergency stop from
+    # 40 km/h has a potential of hundreds of kJ; a run without braking a few J of trace noise)
+    regen_share_min_potential_j: float = 1000.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -320,7 +366,12 @@ _ADHESION_KEYS = ("z_al", "k_road", "epsilon_peak", "k_m", "epsilon")
 
 
 def _adhesion(
-    run: RunSeries, b: _Basis, p: MetricParams, out: dict[str, Any], notes: dict[str, str]
+    run: RunSeries,
+    b: _Basis,
+    p: MetricParams,
+    plant: _RunPlant,
+    out: dict[str, Any],
+    notes: dict[str, str],
 ) -> None:
     """z_AL, k_road, epsilon_peak, k_m and epsilon (UN R13 Annex 13)."""
     for k in _ADHESION_KEYS:
@@ -350,7 +401,7 @@ def _adhesion(
         k = float(np.mean(np.asarray(run.mu_peak)[window]))
         out["k_road"] = k
         out["epsilon_peak"] = z / k if k > 0 else None
-    k_m, why = _vehicle_k_m(run, z)
+    k_m, why = _vehicle_k_m(plant, z)
     if k_m is None:
         notes["k_m"] = notes["epsilon"] = why
     else:
@@ -358,26 +409,50 @@ def _adhesion(
         out["epsilon"] = z / k_m
 
 
-def _vehicle_k_m(run: RunSeries, z_al: float) -> tuple[float | None, str]:
+@dataclass(frozen=True, eq=False)
+class _RunPlant:
+    """The run's plant calibration (PlantParams) and road spec, or why they are not known."""
+
+    params: Any = None  # ebus_plant.params.PlantParams
+    road: Any = None  # the scenario's road mapping
+    why: str = ""
+
+    @classmethod
+    def of(cls, run: RunSeries) -> _RunPlant:
+        plant = (run.parameters or {}).get("plant")
+        if not isinstance(plant, Mapping) or "road" not in plant:
+            return cls(why="the run's plant parameters (road, calibration) are not recorded")
+        from ebus_msgs_py.params import ParameterError
+        from ebus_msgs_py.run_params import split_run_params
+        from ebus_plant.params import load_plant_params
+        from ebus_plant.scenario_wiring import PLANT_RUN_PARAMS
+
+        road = plant["road"]
+        road = json.loads(road) if isinstance(road, str) else road
+        _, calibration = split_run_params(plant, PLANT_RUN_PARAMS)
+        try:
+            params = load_plant_params(calibration)
+        except ParameterError as exc:  # e.g. a recording made with other parameter names
+            return cls(road=road, why=f"the run's plant parameters do not load: {exc}")
+        return cls(params, road)
+
+
+def _vehicle_k_m(plant: _RunPlant, z_al: float) -> tuple[float | None, str]:
     """(k_M at z_AL of this plant on this road per R13 Annex 13 Appendix 2, or None and why)."""
-    plant = (run.parameters or {}).get("plant")
-    if not isinstance(plant, Mapping) or "road" not in plant:
-        return None, "the run's plant parameters (road, calibration) are not recorded"
-    road = plant["road"]
-    road = json.loads(road) if isinstance(road, str) else road
+    road = plant.road
+    if road is None:
+        return None, plant.why
     if not (isinstance(road, Mapping) and set(road) == {"surface"}):
         kind = next(iter(road), "?") if isinstance(road, Mapping) else "?"
         return None, (
             f"k_M (R13 Annex 13 Appendix 2) is determined on one surface; this road is a {kind}"
         )
-    from ebus_msgs_py.run_params import split_run_params
-    from ebus_plant.params import load_plant_params
-    from ebus_plant.scenario_wiring import PLANT_RUN_PARAMS
+    if plant.params is None:
+        return None, plant.why
     from ebus_sim.studies.adhesion_k import lookup_k
 
-    _, calibration = split_run_params(plant, PLANT_RUN_PARAMS)
     surface = str(road["surface"])
-    vk = lookup_k(load_plant_params(calibration), surface)
+    vk = lookup_k(plant.params, surface)
     if vk is None:
         return None, (
             f"no Appendix 2 k for this plant parameter set on {surface} "
@@ -386,12 +461,144 @@ def _vehicle_k_m(run: RunSeries, z_al: float) -> tuple[float | None, str]:
     return float(vk.k_m(z_al)), ""
 
 
-def _energy(run: RunSeries, b: _Basis, out: dict[str, Any], notes: dict[str, str]) -> None:
+@dataclass(frozen=True, eq=False)
+class RegenPotential:
+    """The regen potential of one run, per sample (N,) (module docstring, regen_potential_j).
+
+    Torques are regen magnitudes at the motor shaft (>= 0), powers and energies into the
+    battery at its terminals (>= 0).
+    """
+
+    motor_speed_rad_s: np.ndarray  # omega_m = max(v_x, 0) i / r: the vehicle's, not a wheel's
+    envelope_nm: np.ndarray  # (a) the motor's regen envelope with the battery's charge limit
+    tyre_nm: np.ndarray  # (b) the rear axle at the road's peak friction (open differential)
+    trace_nm: np.ndarray  # (c) the braking the speed trace needed
+    torque_nm: np.ndarray  # T* = min of the three
+    charge_limit_w: np.ndarray  # the battery's charge power limit at the sample's SOC
+    power_w: np.ndarray  # terminal power T* omega_m eta(T*, omega_m), within the limit
+    energy_in_j: np.ndarray  # its time integral from the first sample (trapezoid), cumulative
+
+    @property
+    def energy_j(self) -> float:
+        return float(self.energy_in_j[-1])
+
+
+def regen_potential(run: RunSeries, plant: Any) -> RegenPotential:
+    """The regen potential of ``run`` for the plant calibration ``plant`` (PlantParams), from
+    the plant's own motor, battery and resistance functions; needs the run's SOC, peak friction
+    and normal loads (ValueError naming what is missing)."""
+    missing = [n for n in ("soc", "mu_peak", "normal_load_n") if getattr(run, n) is None]
+    if missing:
+        raise ValueError(f"regen potential: RunSeries.{', '.join(missing)} not recorded")
+    from ebus_plant.battery import open_circuit_voltage_v, power_limits_w
+    from ebus_plant.body import air_drag_n
+    from ebus_plant.motor import efficiency, torque_limits_nm
+    from ebus_plant.plant import plant_consts
+    from ebus_plant.tyre import rolling_resistance_moments_nm
+
+    c = plant_consts(plant)
+    r = plant.wheel_radius_m
+    i = plant.driveline_ratio
+    t = np.asarray(run.t_s, dtype=float)
+    v = np.maximum(np.asarray(run.vx_mps, dtype=float), 0.0)  # rolling back earns nothing
+    w_m = v * (i / r)
+    fz = np.asarray(run.normal_load_n, dtype=float)
+    mu = np.asarray(run.mu_peak, dtype=float)
+    # (b): equal torque on both rear wheels, so the side with less grip sets it
+    tyre = 2.0 * np.minimum(mu[:, 2] * fz[:, 2], mu[:, 3] * fz[:, 3]) * (r / i)
+    # (c): m_eq (-dv/dt) less what drag and rolling resistance took, rotating parts included
+    # as in the plant's kinetic energy (ebus_plant.plant.kinetic_energy_j)
+    spin = 2.0 * (plant.wheel_front_inertia_kg_m2 + plant.wheel_rear_inertia_kg_m2)
+    m_eq = plant.vehicle_mass_kg + (spin + plant.motor_inertia_kg_m2 * i * i) / (r * r)
+    decel = -np.gradient(np.asarray(run.vx_mps, dtype=float), t)
+    rolling = np.sum(rolling_resistance_moments_nm(tuple(fz.T), c.tyre), axis=0) / r
+    resist = air_drag_n(v, c.body) + rolling
+    trace = np.maximum(m_eq * decel - resist, 0.0) * (r / i)
+    soc = np.asarray(run.soc, dtype=float)
+    n = t.size
+    envelope, torque, p_chg, power = (np.zeros(n) for _ in range(4))
+    for k in range(n):
+        s = float(soc[k])
+        p_c, p_d = power_limits_w(open_circuit_voltage_v(s, c.battery.ocv_table_v), s, c.battery)
+        w = float(w_m[k])
+        envelope[k] = torque_limits_nm(w, p_c, p_d, c.motor)[0]
+        tq = min(envelope[k], tyre[k], trace[k])
+        p_chg[k] = p_c
+        if tq > 0.0 and w > 0.0:
+            torque[k] = tq
+            power[k] = min(tq * w * efficiency(tq, w, c.motor), p_c)  # generating: mech * eta
+    steps = 0.5 * (power[1:] + power[:-1]) * np.diff(t)
+    energy = np.concatenate([[0.0], np.cumsum(steps)])
+    return RegenPotential(w_m, envelope, tyre, trace, torque, p_chg, power, energy)
+
+
+def regen_potential_of(run: RunSeries) -> tuple[RegenPotential | None, str]:
+    """(`regen_potential` with the run's own plant parameters, "") or (None, why)."""
+    plant = _RunPlant.of(run)
+    return _potential(run, plant)
+
+
+def _potential(run: RunSeries, plant: _RunPlant) -> tuple[RegenPotential | None, str]:
+    if plant.params is None:
+        return None, plant.why
+    missing = {
+        "soc": "battery SOC",
+        "mu_peak": "road peak friction (mu_peak_*)",
+        "normal_load_n": f"tyre normal loads ({T.PLANT_TYRES.name} effort)",
+    }
+    gone = [what for name, what in missing.items() if getattr(run, name) is None]
+    if gone:
+        return None, "not recorded: " + ", ".join(gone)
+    return regen_potential(run, plant.params), ""
+
+
+_SPLIT_KEYS = ("regen_pre_abs_j", "regen_abs_j", "regen_post_abs_j")
+
+
+def _energy(
+    run: RunSeries,
+    p: MetricParams,
+    plant: _RunPlant,
+    active: np.ndarray | None,
+    out: dict[str, Any],
+    notes: dict[str, str],
+) -> None:
+    """regen_energy_j, its split by ABS phase, regen_potential_j and regen_share."""
     e = run.net_energy_in_j()
-    if e is not None:
-        out["regen_energy_j"] = float(e[-1] - e[0])
+    for k in (*_SPLIT_KEYS, "regen_potential_j", "regen_share"):
+        out[k] = None
+    if e is None:
+        for k in ("regen_energy_j", *_SPLIT_KEYS, "regen_share"):
+            notes[k] = "no battery power or energy recorded"
     else:
-        notes["regen_energy_j"] = "no battery power or energy recorded"
+        out["regen_energy_j"] = float(e[-1] - e[0])
+        if active is None:
+            for k in _SPLIT_KEYS:
+                notes[k] = "no truth ABS activity (see abs_active_s)"
+        else:
+            on = np.nonzero(active.any(axis=1))[0]
+            n = e.size
+            # ABS from the first truth-active sample to the end of the last one (each sample
+            # counts until the next, as in abs_active_s); none: all of it before ABS
+            entry = int(on[0]) if on.size else n - 1
+            leave = min(int(on[-1]) + 1, n - 1) if on.size else n - 1
+            out["regen_pre_abs_j"] = float(e[entry] - e[0])
+            out["regen_abs_j"] = float(e[leave] - e[entry])
+            out["regen_post_abs_j"] = float(e[-1] - e[leave])
+    pot, why = _potential(run, plant)
+    if pot is None:
+        notes["regen_potential_j"] = notes["regen_share"] = why
+        return
+    out["regen_potential_j"] = pot.energy_j
+    if e is None:
+        return
+    if pot.energy_j < p.regen_share_min_potential_j:
+        notes["regen_share"] = (
+            f"regen potential {pot.energy_j:.0f} J is below "
+            f"{p.regen_share_min_potential_j:.0f} J (MetricParams.regen_share_min_potential_j)"
+        )
+    else:
+        out["regen_share"] = out["regen_energy_j"] / pot.energy_j
 
 
 def _slip(
@@ -511,10 +718,11 @@ def compute_metrics(run: RunSeries, params: MetricParams | None = None) -> dict[
     out["brake_onset_s"] = b.t_b
     out["v0_mps"] = b.v0
     active = abs_activity(run, p)
+    plant = _RunPlant.of(run)
     _stopping(b, p, out, notes)
     _mfdd(b, p, out, notes)
-    _adhesion(run, b, p, out, notes)
-    _energy(run, b, out, notes)
+    _adhesion(run, b, p, plant, out, notes)
+    _energy(run, p, plant, active, out, notes)
     _abs_active(run, b, active, out, notes)
     _slip(run, b, p, active, out, notes)
     _wheel_lock(run, b, p, out)
