@@ -9,7 +9,10 @@ the page). Columns (metric keys of `ebus_sim.analysis.metrics`): stopping distan
 epsilon = z_AL / k_M (R13 Annex 13 Appendix 2; n/a where no k_M is known), epsilon_peak (z_AL
 against the surface's peak friction), slip RMS against the surface's optimal slip (under
 anti-lock control, plant truth), deep slip time (slip > 2 x optimal, above 15 km/h), net energy
-into the battery, wheel lock above 15 km/h, air used (normal litres and share of the reservoir's
+into the battery and its split before / during / after the truth ABS phase (regen_pre_abs_j,
+regen_abs_j, regen_post_abs_j), the regen potential (the most motor and battery could have
+taken along the stop's own speed trace, regen_potential_j) and the share of it recovered
+(regen_share), wheel lock above 15 km/h, air used (normal litres and share of the reservoir's
 free air).
 """
 
@@ -48,6 +51,11 @@ def row(surface: str, strategy: str, m: dict) -> str:
         _f(m.get("slip_rms"), ".3f"),
         _f(m.get("deep_slip_s"), ".2f"),
         _kj(m.get("regen_energy_j")),
+        _kj(m.get("regen_pre_abs_j")),
+        _kj(m.get("regen_abs_j")),
+        _kj(m.get("regen_post_abs_j")),
+        _kj(m.get("regen_potential_j")),
+        _f(None if m.get("regen_share") is None else 100 * m["regen_share"], ".1f"),
         _f(m.get("wheel_lock_s"), ".2f").rstrip("0").rstrip(".") or "0",
         _f(m.get("air_used_nl"), ".0f"),
         _f(None if m.get("air_used_share") is None else 100 * m["air_used_share"], ".1f"),
@@ -63,9 +71,10 @@ def main() -> int:
     args = ap.parse_args()
     lines = [
         "| surface | strategy | stop [m] | MFDD [m/s²] | ε = z_AL/k_M | z_AL/k_peak "
-        "| slip RMS vs λ_opt | slip > 2 λ_opt [s] | regen [kJ] | wheel lock > 15 km/h [s] "
+        "| slip RMS vs λ_opt | slip > 2 λ_opt [s] | regen [kJ] | pre-ABS [kJ] | in ABS [kJ] "
+        "| post-ABS [kJ] | potential [kJ] | share [%] | wheel lock > 15 km/h [s] "
         "| air [NL] | air [% reservoir] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     every = {}
     for surface, scenario in SURFACES:

@@ -79,6 +79,45 @@ def test_report_from_in_memory_runs(tmp_path):
     assert (tmp_path / "batch_a_2_speeds.png").exists()
 
 
+def test_report_shows_the_regen_split_potential_and_share(tmp_path):
+    """A run with its plant parameters and normal loads gets a potential and a share; one
+    without (the synthetic recordings above) gets n/a, with the reason in the notes."""
+    import dataclasses
+
+    import numpy as np
+
+    from ebus_sim.config.parameters import node_parameters
+    from ebus_sim.config.scenario import load
+
+    scenario, _ = load("wet_asphalt_50_laden")
+    params = json.loads(json.dumps(node_parameters(scenario, "proposed", "lockstep"), default=str))
+    bare = constant_deceleration_run(v0_mps=50 / 3.6, strategy="proposed")
+    known = dataclasses.replace(
+        bare,
+        parameters=params,
+        normal_load_n=np.tile((30e3, 30e3, 50e3, 50e3), (bare.t_s.size, 1)),
+    )
+    res = write_report([("known", known), ("bare", bare)], tmp_path)
+    md = res.markdown.read_text()
+    table = [line for line in md.splitlines() if line.startswith("| ")]
+    titles = [c.strip() for c in table[0].split("|")[1:-1]]
+    rows = {
+        line.split("|")[1].strip(): [c.strip() for c in line.split("|")[1:-1]] for line in table[1:]
+    }
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    m = metrics["known"]
+    assert m["regen_potential_j"] > m["regen_energy_j"] > 0
+    cell = rows["known"][titles.index("regen potential [kJ]")]
+    assert float(cell) == pytest.approx(m["regen_potential_j"] / 1e3, abs=0.05)
+    share = rows["known"][titles.index("regen share [%]")]
+    assert float(share) == pytest.approx(100 * m["regen_share"], abs=0.05)
+    pre = rows["known"][titles.index("regen pre-ABS [kJ]")]
+    assert float(pre) == pytest.approx(m["regen_energy_j"] / 1e3, abs=0.05)  # no truth ABS
+    assert rows["bare"][titles.index("regen potential [kJ]")] == "n/a"
+    assert "- bare: `regen_potential_j` n/a: the run's plant parameters" in md
+    assert "Largest share of the regen potential: **known**" in md
+
+
 def test_report_cli_refuses_a_missing_file_by_name(recordings, tmp_path):
     res = subprocess.run(
         [

@@ -4,7 +4,8 @@
 - per run ``<run>_<figure>.png``: speeds (vehicle and wheel circumferential speeds), slip per
   wheel (with the surface's optimal slip, the BCU's lambda* and the intervals under anti-lock
   control, from the plant's truth: `metrics.abs_activity`), pneumatic vs motor brake torque per wheel,
-  chamber pressures, motor torque and battery power, SOC and energy, trajectory x-y;
+  chamber pressures, motor torque and battery power, SOC and energy (with the regen potential
+  and the ABS phase), trajectory x-y;
 - ``comparison.png``: every run's speed, rear-wheel slip, energy into the battery and
   trajectory on shared axes;
 - ``report.md``: the metrics table (one row per run), a short summary fit for a README, the
@@ -27,7 +28,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ebus_msgs_py.topics import WHEELS
-from ebus_sim.analysis.metrics import abs_activity, compute_metrics
+from ebus_sim.analysis.metrics import abs_activity, compute_metrics, regen_potential_of
 from ebus_sim.analysis.series import RunSeries, series_from_mcap
 from ebus_sim.recording.layout import software_version
 from ebus_sim.recording.reader import ReadReport
@@ -46,6 +47,11 @@ TABLE_COLUMNS = (
     ("epsilon", "ε = z_AL/k_M [-]", 1.0, 3),
     ("epsilon_peak", "z_AL/k_peak [-]", 1.0, 3),
     ("regen_energy_j", "regen [kJ]", 1e-3, 1),
+    ("regen_pre_abs_j", "regen pre-ABS [kJ]", 1e-3, 1),
+    ("regen_abs_j", "regen in ABS [kJ]", 1e-3, 1),
+    ("regen_post_abs_j", "regen post-ABS [kJ]", 1e-3, 1),
+    ("regen_potential_j", "regen potential [kJ]", 1e-3, 1),
+    ("regen_share", "regen share [%]", 100.0, 1),
     ("wheel_lock_s", "lock >15 km/h [s]", 1.0, 2),
     ("deep_slip_s", "slip >2λ_opt [s]", 1.0, 2),
     ("abs_active_s", "ABS active [s]", 1.0, 2),
@@ -196,12 +202,18 @@ def _motor_power(run: RunSeries, t: np.ndarray, title: str) -> Figure:
 def _energy(run: RunSeries, t: np.ndarray, title: str) -> Figure:
     fig, ax = _fig()
     a = ax[0, 0]
+    _shade(a, t, _any_abs(abs_activity(run)), "ABS active")
     e = run.net_energy_in_j()
     if e is not None:
         a.plot(t, e / 1e3, color="tab:green", label="energy into the battery")
         a.set_ylabel("energy into the battery [kJ]", color="tab:green")
     else:
         _missing(a)
+    potential, _ = regen_potential_of(run)
+    if potential is not None:
+        a.plot(t, potential.energy_in_j / 1e3, color="tab:green", ls=":", label="regen potential")
+    if e is not None or potential is not None:
+        a.legend(fontsize=8, loc="upper left")
     if run.soc is not None:
         b = a.twinx()
         b.plot(t, np.asarray(run.soc) * 100, color="tab:gray", ls="--", label="SOC")
@@ -310,6 +322,12 @@ def summary_text(entries: Sequence[RunEntry]) -> str:
             f"Most energy into the battery: **{e.name}**, "
             f"{e.metrics['regen_energy_j'] / 1e3:.1f} kJ."
         )
+    e = best("regen_share", max)
+    if e:
+        out.append(
+            f"Largest share of the regen potential: **{e.name}**, "
+            f"{100 * e.metrics['regen_share']:.0f} %."
+        )
     e = best("epsilon", max)
     if e:
         out.append(
@@ -407,7 +425,9 @@ def write_report(
         "",
         f"{len(entries)} run(s); ebus-abs {software_version()}. Units SI unless stated; "
         "regen = net energy into the battery at its terminals (negative: the battery lost "
-        "energy); definitions in `ebus_sim/analysis/metrics.py`.",
+        "energy), split at the truth ABS phase; regen potential = the most the motor and "
+        "battery could have taken along the run's own speed trace, share = regen / potential; "
+        "definitions in `ebus_sim/analysis/metrics.py`.",
         "",
         "## Summary",
         "",

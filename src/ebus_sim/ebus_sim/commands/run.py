@@ -32,6 +32,12 @@ def summary(o: RunOutcome) -> str:
         f"   z_AL {f('z_al')}   epsilon (z_AL/k_M) {f('epsilon')}"
         f"   z_AL/k_peak {f('epsilon_peak')}",
         f"  regen energy       {f('regen_energy_j', 'J', '{:.0f}')} (net, battery terminals, + = charged)",
+        f"    by ABS phase     before {f('regen_pre_abs_j', 'J', '{:.0f}')}"
+        f"   during {f('regen_abs_j', 'J', '{:.0f}')}   after {f('regen_post_abs_j', 'J', '{:.0f}')}"
+        " (plant truth)",
+        f"  regen potential    {f('regen_potential_j', 'J', '{:.0f}')} (the most motor and battery"
+        " could take on this speed trace)   share "
+        + ("n/a" if m.get("regen_share") is None else f"{100 * m['regen_share']:.1f} %"),
         f"  slip rms (vs opt)  {f('slip_rms')}   vs lambda* {f('slip_target_rms')}   max slip "
         + " ".join(f"{k} {v:.2f}" for k, v in slips.items() if v is not None),
         f"  deep slip (>2 opt) {f('deep_slip_s', 's', '{:.2f}')}"
