@@ -113,6 +113,23 @@ def test_accelerometer_offset_is_learnt_while_rolling_and_held_while_braking(bia
     assert held == offset
 
 
+def test_rolling_reference_is_the_mean_of_the_wheels_not_the_fastest() -> None:
+    """Not braking, every wheel rolls at the bus's speed and differs only by its sensor noise:
+    the observer follows the mean of the four (the fastest of four noisy readings sits about one
+    sd high, and the offset learnt against it came out +-0.1 m/s^2 from the truth in 0.5 s on
+    the shipped sensors). Fixed readings 0.05 m/s apart: v_ref settles on their mean and the
+    offset stays unlearnt (the mean is constant, the accelerometer reads 0)."""
+    v = 12.0
+    wheels = [v - 0.075, v - 0.025, v + 0.025, v + 0.075]
+    vref, offset, ok = v, 0.0, (True,) * 4
+    for _ in range(300):
+        new_offset = est.accel_offset_update(offset, vref, wheels, ok, -offset, False, P)
+        vref = est.reference_speed(vref, wheels, ok, ok, ok, -offset, False, P)
+        offset = new_offset
+    assert vref == pytest.approx(v, abs=1e-3)
+    assert offset == pytest.approx(0.0, abs=1e-3)
+
+
 def test_learnt_offset_is_bounded() -> None:
     offset = 0.0
     for _ in range(1000):  # a wheel far slower than the prediction, for 10 s

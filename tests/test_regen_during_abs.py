@@ -4,7 +4,10 @@ Laden, 50 km/h, dry asphalt, wet asphalt and snow, shipped parameters (realistic
 as built): proposed_plus recovers at least half of the run's regen potential, with epsilon (R13
 k) no more than 0.02 below `proposed`'s and a stopping distance no more than 2 % longer ("within"
 read one-sided: doing better than the paper's law is not a miss), and no wheel locked above
-15 km/h. On every shipped scenario it never takes net energy from the battery.
+15 km/h. A stop is a limit cycle and one stop is one sample (epsilon moves by +-0.02 with the
+sensor-noise realisation), so the goals are judged, as R13 5.2 judges z_AL, on the mean of the
+noise seeds 0, 1 and 2; the no-lock goal holds on every one of them. On every shipped scenario
+it never takes net energy from the battery.
 The Monte Carlo version of these goals is scripts/regen_mc.sh (200 points per surface) and, at
 a smaller scale, the slow test below.
 """
@@ -25,37 +28,51 @@ EPSILON_MARGIN = 0.02  # issue 13: epsilon within 0.02 of proposed
 DISTANCE_MARGIN = 0.02  # issue 13: stopping distance within 2 % of proposed
 
 
-def _metrics(point: tuple[str, str]) -> dict:
+SEEDS = (0, 1, 2)  # plant.sensor.noise_seed, as the R13 suite's z_AL runs
+
+
+def _metrics(point: tuple) -> dict:
     scenario, _ = load(point[0])
-    return run_batch(scenario, point[1]).metrics
+    seed = point[2] if len(point) > 2 else None
+    overrides = None if seed is None else {"plant": {"sensor.noise_seed": seed}}
+    return run_batch(scenario, point[1], overrides=overrides).metrics
 
 
-def _run_all(points: list[tuple[str, str]]) -> dict[tuple[str, str], dict]:
+def _run_all(points: list[tuple]) -> dict[tuple, dict]:
     with ProcessPoolExecutor(2) as pool:  # the batch engine needs no ROS: plain processes
         return dict(zip(points, pool.map(_metrics, points), strict=True))
 
 
 @pytest.fixture(scope="module")
-def goal_runs() -> dict[tuple[str, str], dict]:
-    return _run_all([(s, k) for s in GOAL_SCENARIOS for k in ("proposed", "proposed_plus")])
+def goal_runs() -> dict[tuple, dict]:
+    strategies = ("proposed", "proposed_plus")
+    return _run_all([(s, k, n) for s in GOAL_SCENARIOS for k in strategies for n in SEEDS])
+
+
+def _mean(runs: dict, scenario: str, strategy: str, key: str) -> float:
+    return float(np.mean([runs[scenario, strategy, n][key] for n in SEEDS]))
 
 
 @pytest.mark.parametrize("scenario", GOAL_SCENARIOS)
 def test_proposed_plus_recovers_half_its_potential(goal_runs, scenario) -> None:
-    m = goal_runs[scenario, "proposed_plus"]
-    assert m["regen_potential_j"] > 0.0
-    assert m["regen_share"] >= SHARE_MIN, (m["regen_energy_j"], m["regen_potential_j"])
-    # most of it while the ABS modulates, not in the blending before it
-    assert m["regen_abs_j"] > m["regen_pre_abs_j"]
+    for n in SEEDS:
+        m = goal_runs[scenario, "proposed_plus", n]
+        assert m["regen_potential_j"] > 0.0
+        # most of it while the ABS modulates, not in the blending before it
+        assert m["regen_abs_j"] > m["regen_pre_abs_j"], n
+    assert _mean(goal_runs, scenario, "proposed_plus", "regen_share") >= SHARE_MIN
 
 
 @pytest.mark.parametrize("scenario", GOAL_SCENARIOS)
 def test_without_giving_up_adhesion_or_distance(goal_runs, scenario) -> None:
-    plus, ref = goal_runs[scenario, "proposed_plus"], goal_runs[scenario, "proposed"]
-    assert plus["epsilon"] >= ref["epsilon"] - EPSILON_MARGIN
-    assert plus["stopping_distance_m"] <= ref["stopping_distance_m"] * (1.0 + DISTANCE_MARGIN)
-    assert plus["wheel_lock_s"] == 0.0
-    assert plus["regen_energy_j"] > ref["regen_energy_j"]
+    def mean(strategy: str, key: str) -> float:
+        return _mean(goal_runs, scenario, strategy, key)
+
+    assert mean("proposed_plus", "epsilon") >= mean("proposed", "epsilon") - EPSILON_MARGIN
+    distance = mean("proposed", "stopping_distance_m") * (1.0 + DISTANCE_MARGIN)
+    assert mean("proposed_plus", "stopping_distance_m") <= distance
+    assert mean("proposed_plus", "regen_energy_j") > mean("proposed", "regen_energy_j")
+    assert all(goal_runs[scenario, "proposed_plus", n]["wheel_lock_s"] == 0.0 for n in SEEDS)
 
 
 def test_no_net_battery_draw_on_any_shipped_scenario() -> None:

@@ -68,7 +68,9 @@ def reference_speed(
     accelerometer drift), and down only when even the fastest wheel would slip more than
     ``vref_max_braked_slip``: pulling the estimate towards braked wheels at a plausible slip
     would ratchet it down on ice (every slip would look too small, the ABS would brake ever
-    harder). Without braking every usable wheel counts as free.
+    harder). Without braking every usable wheel rolls at the bus's speed and the estimate follows
+    their mean (four sensors' noise averages; the fastest of four noisy readings would sit about
+    one noise sd high, and the offset observer below would learn that error).
 
     A braked wheel pulls the estimate up only while it is ``settled``: accelerating like the
     body, so at a steady slip. A wheel spinning up after a pressure release overshoots the
@@ -87,7 +89,9 @@ def reference_speed(
         for v, ok, f in zip(wheel_speeds_mps, usable, free, strict=True)
         if ok and (f or not braking)
     ]
-    if free_speeds:
+    if not braking:  # every wheel rolls: their mean (the noise of four sensors averages)
+        corr = min(1.0, p.vref_free_gain_1_s * dt) * (sum(speeds) / len(speeds) - v_pred)
+    elif free_speeds:
         corr = min(1.0, p.vref_free_gain_1_s * dt) * (max(free_speeds) - v_pred)
     elif max(speeds) > v_pred:
         steady = [v for v, ok, s in zip(wheel_speeds_mps, usable, settled, strict=True) if ok and s]
@@ -124,7 +128,7 @@ def accel_offset_update(
     speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
     if braking or not speeds:
         return offset_mps2
-    err = max(speeds) - (v_prev_mps + accel_x_mps2 * p.cycle_s)
+    err = sum(speeds) / len(speeds) - (v_prev_mps + accel_x_mps2 * p.cycle_s)
     new = offset_mps2 - p.vref_offset_gain_1_s2 * err * p.cycle_s
     limit = p.vref_offset_limit_mps2
     return min(limit, max(-limit, new))
