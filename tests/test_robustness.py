@@ -78,7 +78,7 @@ def test_table_rows_are_cases_and_columns_strategies(tmp_path, capsys) -> None:
     rows = [line for line in table.splitlines() if line.startswith("| ")]
     assert rows[0].startswith("| case | proposed ε | proposed stop m | proposed regen kJ |")
     assert [r.split(" | ")[0] for r in rows[1:]] == ["| base", "| small_radius"]
-    assert all(len(r.split(" | ")) == 7 for r in rows)
+    assert all(len(r.split(" | ")) == 9 for r in rows)  # case + 4 columns x 2 strategies
     assert (out / "robustness.md").read_text() in table
     runs = sorted(p.name for p in out.glob("*.json"))
     assert len(runs) == 4  # 2 cases x 2 strategies

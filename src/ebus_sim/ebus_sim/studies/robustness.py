@@ -169,6 +169,7 @@ class Row:
     stopping_distance_m: float | None
     regen_energy_kj: float | None
     wheel_lock_s: float | None
+    regen_share: float | None = None  # of the run's regen potential (metrics: regen_share)
 
 
 def run_robustness(
@@ -203,6 +204,7 @@ def run_robustness(
                     m.get("stopping_distance_m"),
                     None if regen is None else regen / 1e3,
                     m.get("wheel_lock_s"),
+                    m.get("regen_share"),
                 )
             )
             if out is not None:
@@ -232,16 +234,17 @@ def _f(v: float | None, fmt: str) -> str:
 def markdown_table(
     rows: Sequence[Row], cases: Sequence[Case], scenario_ref: str, engine: str
 ) -> str:
-    """One row per case, three columns per strategy: epsilon, stopping distance, regen (kJ)."""
+    """One row per case, four columns per strategy: epsilon, stopping distance, regen (kJ) and
+    its share of the run's regen potential."""
     strategies = list(dict.fromkeys(r.strategy for r in rows))
     by = {(r.case, r.strategy): r for r in rows}
     head = ["case"]
     for s in strategies:
-        head += [f"{s} ε", f"{s} stop m", f"{s} regen kJ"]
+        head += [f"{s} ε", f"{s} stop m", f"{s} regen kJ", f"{s} share"]
     lines = [
         f"Robustness set on `{scenario_ref}`, {engine} engine: ε against the road's peak "
-        "friction, stopping distance, net regen energy at the battery terminals (+ = charged); "
-        "a locked wheel (above 15 km/h) is marked *lock*.",
+        "friction, stopping distance, net regen energy at the battery terminals (+ = charged) and "
+        "its share of the run's regen potential; a locked wheel (above 15 km/h) is marked *lock*.",
         "",
         "| " + " | ".join(head) + " |",
         "|---|" + "---:|" * (len(head) - 1),
@@ -251,13 +254,14 @@ def markdown_table(
         for s in strategies:
             r = by.get((case.name, s))
             if r is None:
-                cells += ["", "", ""]
+                cells += ["", "", "", ""]
                 continue
             lock = " *lock*" if r.wheel_lock_s else ""
             cells += [
                 _f(r.epsilon, ".3f") + lock,
                 _f(r.stopping_distance_m, ".2f"),
                 _f(r.regen_energy_kj, ".1f"),
+                _f(r.regen_share, ".2f"),
             ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Cases:", ""]
