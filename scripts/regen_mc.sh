@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The Monte Carlo study of regeneration during ABS (issue 13), end to end:
 #   scripts/regen_mc.sh [OUT_DIR]        (default runs/regen_mc; --resume keeps points done)
-# runs `ebus sweep ebus_abs_ws/studies/regen_abs_mc.yaml` (2,400 stops on a local Dask cluster,
-# ~30 min on 2 cores), then writes docs/figures/regen_mc.png and the README's regen-mc block
+# runs `ebus sweep ebus_abs_ws/studies/regen_abs_mc.yaml` (1,200 stops on a local Dask cluster,
+# ~25 min on 2 free cores), then writes docs/figures/regen_mc.png and the README's regen-mc block
 # (shipped-parameter energy split + Monte Carlo table) through scripts/update_readme.py.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)

@@ -1,5 +1,5 @@
-# The Monte Carlo study of issue 13 (regeneration during ABS): every ABS strategy with regen on
-# dry asphalt, wet asphalt and snow, laden, 50 km/h, 200 points per surface over the errors of the
+# The Monte Carlo study of issue 13 (regeneration during ABS): proposed_plus against the paper's
+# proposed on dry asphalt, wet asphalt and snow, laden, 50 km/h, 200 points per surface over the errors of the
 # robustness set (ebus_abs_ws/studies/robustness.yaml), drawn independently per point:
 #   brake factor      the BCU's belief of the front / rear brake gain, +-20 % of 0.029 N m/Pa
 #   valve time consts the BCU's belief of the exhaust time constant and inflate rate, +-30 %
@@ -8,13 +8,15 @@
 #   tyre radius       the BCU's belief of the rolling radius, +-2 % of 0.48 m
 #   sensor noise      the realisation (seed) of every sensor's noise
 # The same 200 draws for every strategy and surface (one seed), so strategies are compared point
-# by point. Run by scripts/regen_mc.sh (the README's figure and table); ~2,400 stops.
+# by point. Run by scripts/regen_mc.sh (the README's figure and table); 1,200 stops, about 25 min on
+# 2 free cores. Add friction_only and regen_only to `strategies` for their distributions too (the
+# points already run are kept with --resume: a point's key does not depend on the list).
 name: regen_abs_mc
 description: >
-  Regeneration during ABS under calibration and sensor errors: proposed, proposed_plus,
-  friction_only and regen_only on dry, wet and snow, laden, 50 km/h, 200 random points each.
+  Regeneration during ABS under calibration and sensor errors: proposed_plus and proposed on
+  dry, wet and snow, laden, 50 km/h, 200 random points each.
 scenarios: [dry_asphalt_50_laden, wet_asphalt_50_laden, snow_50_laden]
-strategies: [proposed, proposed_plus, friction_only, regen_only]
+strategies: [proposed_plus, proposed]
 random:
   samples: 200
   seed: 13
