@@ -32,6 +32,12 @@ ROOT = Path(__file__).resolve().parents[1]
 #: (paragraph, requirement text) of the rows each strategy fails on the bus plant as shipped.
 KNOWN_FAILURES: dict[str, set[tuple[str, str]]] = {
     "proposed": {
+        # since issue 13's rolling reference (the mean of the wheels): 23.6 s of ABS on ice draw
+        # 345 NL, the 5th application gives 2.13 m/s^2 (it passed at 2.74 with 317 NL)
+        (
+            "5.1",
+            "energy: after ABS braking for t on ice and 4 full applications at a stop, the 5th still gives the secondary braking",
+        ),
         ("5.3.1", "no lock, 40 km/h, low adhesion (ice)"),
         ("5.3.1", "no lock, 0.8 v_max = 80 km/h, low adhesion (ice)"),
         ("5.3.2", "no lock at a high -> low adhesion step"),
