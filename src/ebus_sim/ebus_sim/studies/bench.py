@@ -1,17 +1,26 @@
 """Where the time goes (`ebus bench`), measured (never asserted in tests).
 
 Prints, for this machine: the CAN codec cost per frame, one plant step, the rclpy hop latency
-with the executor the graph uses, and the lockstep real-time factor (simulated s / wall s) of
-the 50 km/h wet stop in one process, with one process per node, and in the batch engine; and the
+with the executor the graph uses (in one process and between two processes), the graph's
+message traffic per cycle (counted in a run), and the lockstep real-time factor (simulated s /
+wall s) of the 50 km/h wet stop in one process, with one process per node, and in the batch
+engine, each graph figure next to the ceiling its message traffic allows (`ceilings`); and the
 sweep throughput (simulated seconds per wall second) on a Dask LocalCluster with two workers.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +29,10 @@ BENCH_SCENARIO = "wet_asphalt_50_laden"
 # so that what a run costs once (parameters, building the ECUs, metrics) cancels
 MARGINAL_LONG, MARGINAL_SHORT = "snow_80_laden", "snow_40_laden"
 BATCH_MARGINAL_GOAL = 200.0  # issue 12
+# issue 12: the graph in one process reaches this share of the ceiling its traffic allows; with
+# one process per node this real-time factor
+GRAPH_CEILING_SHARE_GOAL = 0.80
+GRAPH_PROCESSES_RTF_GOAL = 5.0
 
 
 def machine() -> str:
@@ -140,20 +153,337 @@ def hop_latency_us(round_trips: int = 2000) -> dict[str, float]:
     }
 
 
-def graph_rtf(processes: bool, record: bool = True) -> dict[str, float]:
+PING_PONG_ROLES = ("ping", "pong")
+
+
+def ping_pong_process(role: str, round_trips: int) -> None:
+    """One end of the two-process hop benchmark (run as ``python -c``, on ROS_DOMAIN_ID from
+    the environment), with the EventsExecutor the graph's node processes spin
+    (`ebus_sim.engines.launcher`). ``pong`` echoes /can/bcu_tx onto /can/mcu_tx until an empty
+    message; ``ping`` sends ``round_trips`` messages one after the other (50 more first, not
+    timed), then the empty one. Each prints one JSON line: its CPU time over the timed round
+    trips and (ping) their wall time."""
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from rclpy.task import Future
+
+    from ebus_msgs_py.topics import CAN_BCU, CAN_MCU
+
+    warmup = 50
+    rclpy.init()
+    node = Node(f"bench_{role}")
+    ex = EventsExecutor()
+    ex.add_node(node)
+    out, inp = (CAN_BCU, CAN_MCU) if role == "ping" else (CAN_MCU, CAN_BCU)
+    pub = node.create_publisher(out.msg_class, out.relative, out.qos_profile)
+    done = Future()
+    seen = [0]
+    marks: dict[str, float] = {}
+    msg = out.msg_class()
+    msg.data = bytes(32)
+
+    def on_message(m) -> None:
+        seen[0] += 1
+        if role == "pong":
+            if not m.data:
+                marks["cpu1"] = time.process_time()
+                done.set_result(True)
+                return
+            if seen[0] == warmup + 1:
+                marks["cpu0"] = time.process_time()
+            pub.publish(m)
+            return
+        if seen[0] == warmup:
+            marks["wall0"], marks["cpu0"] = time.perf_counter(), time.process_time()
+        if seen[0] == warmup + round_trips:
+            marks["wall1"], marks["cpu1"] = time.perf_counter(), time.process_time()
+            pub.publish(out.msg_class())  # the end
+            done.set_result(True)
+            return
+        pub.publish(m)
+
+    node.create_subscription(inp.msg_class, inp.relative, on_message, inp.qos_profile)
+    try:
+        deadline = time.monotonic() + 30
+        while (
+            role == "ping"
+            and time.monotonic() < deadline
+            and (pub.get_subscription_count() < 1 or node.count_publishers(inp.name) < 1)
+        ):
+            ex.spin_once(timeout_sec=0.01)
+        if role == "ping":
+            pub.publish(msg)
+        ex.spin_until_future_complete(done, timeout_sec=120)
+        pub.wait_for_all_acked(Duration(seconds=5))
+        res = {"cpu_s": marks.get("cpu1", 0.0) - marks.get("cpu0", 0.0)}
+        if role == "ping":
+            res["wall_s"] = marks.get("wall1", 0.0) - marks.get("wall0", 0.0)
+        print(json.dumps(res), flush=True)
+    finally:
+        ex.remove_node(node)
+        node.destroy_node()
+        ex.shutdown()
+        rclpy.try_shutdown()
+
+
+def cross_process_hop_us(round_trips: int = 1000, repeats: int = 3) -> dict[str, float]:
+    """One-way hop (publish -> callback) between two OS processes, and the CPU a hop costs at
+    both ends together (publish at one, take and callback at the other), per hop; the fastest
+    of ``repeats`` ping-pong runs. Localhost discovery on a private domain, as `ebus run
+    --processes` has it."""
+    from ebus_sim.engines.domains import isolated_env, release, reserve_domain_id
+
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        domain = reserve_domain_id()
+        try:
+            env = isolated_env(domain)
+            procs = {
+                role: subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-c",
+                        "from ebus_sim.studies.bench import ping_pong_process; "
+                        f"ping_pong_process({role!r}, {int(round_trips)})",
+                    ],
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    text=True,
+                )
+                for role in reversed(PING_PONG_ROLES)
+            }
+            res = {}
+            for role, proc in procs.items():
+                stdout, _ = proc.communicate(timeout=180)
+                if proc.returncode != 0:
+                    raise RuntimeError(f"ping-pong {role} exited with status {proc.returncode}")
+                res[role] = json.loads(stdout.strip().splitlines()[-1])
+        finally:
+            release(domain)
+        hops = 2 * round_trips
+        run = {
+            "one_way_us": res["ping"]["wall_s"] / hops * 1e6,
+            "cpu_us_per_hop": (res["ping"]["cpu_s"] + res["pong"]["cpu_s"]) / hops * 1e6,
+        }
+        if not best or run["one_way_us"] < best["one_way_us"]:
+            best = run
+    return best | {"round_trips": round_trips, "repeats": repeats}
+
+
+@dataclass
+class Traffic:
+    """What `count_traffic` saw, per node name: publications and subscription callbacks
+    (deliveries) by topic, and the time spent in publish() calls and in the callbacks."""
+
+    publications: Counter = field(default_factory=Counter)  # (node, topic) -> calls
+    deliveries: Counter = field(default_factory=Counter)  # (node, topic, raw) -> callbacks
+    publish_s: Counter = field(default_factory=Counter)  # (node, topic) -> s in publish()
+    callback_s: Counter = field(default_factory=Counter)  # (node, topic) -> s in callbacks
+
+    def per_cycle(self, cycles: int, topics: Any = None) -> dict[str, Any]:
+        """Counts per cycle, only of ``topics`` (names; default: the topic table: what rclpy
+        itself publishes at start-up, /parameter_events, is not the run's traffic)."""
+        if topics is None:
+            from ebus_msgs_py.topics import TOPICS as topics
+        pubs, dels, pub_s, cb_s = Counter(), Counter(), Counter(), Counter()
+        raw = 0
+        for (node, topic), k in self.publications.items():
+            if topic in topics:
+                pubs[node] += k
+                pub_s[node] += self.publish_s[node, topic]
+        for (node, topic, is_raw), k in self.deliveries.items():
+            if topic in topics:
+                dels[node] += k
+                raw += k if is_raw else 0
+        for (node, topic), t in self.callback_s.items():
+            if topic in topics:
+                cb_s[node] += t
+        nodes = sorted(set(pubs) | set(dels))
+        return {
+            "cycles": cycles,
+            "publications": sum(pubs.values()) / cycles,
+            "deliveries": sum(dels.values()) / cycles,
+            "raw_deliveries": raw / cycles,
+            "by_node": {
+                n: {
+                    "publications": pubs[n] / cycles,
+                    "deliveries": dels[n] / cycles,
+                    "publish_ms": pub_s[n] / cycles * 1e3,
+                    "callback_ms": cb_s[n] / cycles * 1e3,
+                }
+                for n in nodes
+            },
+        }
+
+
+@contextlib.contextmanager
+def count_traffic() -> Iterator[Traffic]:
+    """Count (and time) every publish() and every subscription callback of the nodes created
+    inside the block, whatever executor runs them: the block wraps `rclpy.node.Node`'s
+    create_publisher and create_subscription (raw subscriptions, the recorder's, included).
+    A few perf_counter calls per message: time a run without it."""
+    from rclpy.node import Node
+
+    traffic = Traffic()
+    clock = time.perf_counter
+    create_publisher, create_subscription = Node.create_publisher, Node.create_subscription
+
+    def absolute(topic: str) -> str:
+        return topic if topic.startswith("/") else "/" + topic
+
+    def counting_publisher(self, msg_type, topic, *args, **kwargs):
+        pub = create_publisher(self, msg_type, topic, *args, **kwargs)
+        key, publish = (self.get_name(), absolute(topic)), pub.publish
+
+        def counted(msg) -> None:
+            t0 = clock()
+            publish(msg)
+            traffic.publish_s[key] += clock() - t0
+            traffic.publications[key] += 1
+
+        pub.publish = counted
+        return pub
+
+    def counting_subscription(self, msg_type, topic, callback, *args, **kwargs):
+        key = (self.get_name(), absolute(topic), bool(kwargs.get("raw", False)))
+        timed = key[:2]
+
+        def counted(msg) -> None:
+            t0 = clock()
+            callback(msg)
+            traffic.callback_s[timed] += clock() - t0
+            traffic.deliveries[key] += 1
+
+        return create_subscription(self, msg_type, topic, counted, *args, **kwargs)
+
+    Node.create_publisher, Node.create_subscription = counting_publisher, counting_subscription
+    try:
+        yield traffic
+    finally:
+        Node.create_publisher, Node.create_subscription = create_publisher, create_subscription
+
+
+def graph_traffic() -> dict[str, Any]:
+    """The graph's message traffic per cycle, counted in a recorded lockstep run of the bench
+    scenario in one process (`count_traffic`); with one process per node the nodes and the
+    recorder are the same, so is the traffic. Also what the run's time splits into: the
+    nodes' own work (in their callbacks, less their publish calls) and rclpy (the rest:
+    publish, take, deserialise, dispatch)."""
+    from ebus_msgs_py.topics import CYCLE_S
     from ebus_sim.engines.runner import run_scenario
 
-    o = run_scenario(BENCH_SCENARIO, "proposed", processes=processes, engine="graph")
-    return {"sim_s": o.sim_s, "wall_s": o.wall_s, "rtf": o.real_time_factor}
+    with count_traffic() as traffic:
+        o = run_scenario(BENCH_SCENARIO, "proposed", engine="graph")
+    cycles = round(o.sim_s / CYCLE_S)
+    res = traffic.per_cycle(cycles)
+    own = sum(v["callback_ms"] - v["publish_ms"] for v in res["by_node"].values())
+    res["wall_ms"] = o.wall_s / cycles * 1e3
+    res["nodes_own_ms"] = own
+    res["rclpy_ms"] = res["wall_ms"] - own
+    return res
 
 
-def batch_rtf() -> dict[str, float]:
+def _run_fastest(runs: list[dict[str, float]]) -> dict[str, float]:
+    best = min(runs, key=lambda r: r["wall_s"])
+    return best | {"runs": len(runs)}
+
+
+def graph_rtf(processes: bool, repeats: int = 1) -> dict[str, float]:
+    """The recorded lockstep graph run of the bench scenario; the fastest of ``repeats``."""
+    from ebus_sim.engines.runner import run_scenario
+
+    runs = []
+    for _ in range(repeats):
+        o = run_scenario(BENCH_SCENARIO, "proposed", processes=processes, engine="graph")
+        runs.append({"sim_s": o.sim_s, "wall_s": o.wall_s, "rtf": o.real_time_factor})
+    return _run_fastest(runs)
+
+
+def batch_rtf(repeats: int = 1) -> dict[str, float]:
+    """The batch engine on the bench scenario; wall time of its cycle loop (`run_batch`), per
+    simulated cycle too; the fastest of ``repeats``."""
+    from ebus_msgs_py.topics import CYCLE_S
     from ebus_sim.config.scenario import load
     from ebus_sim.engines.batch import run_batch
 
     sc, _ = load(BENCH_SCENARIO)
-    r = run_batch(sc, "proposed")
-    return {"sim_s": r.sim_s, "wall_s": r.wall_s, "rtf": r.real_time_factor}
+    runs = []
+    for _ in range(repeats):
+        r = run_batch(sc, "proposed")
+        ms = r.wall_s / round(r.sim_s / CYCLE_S) * 1e3
+        runs.append({"sim_s": r.sim_s, "wall_s": r.wall_s, "rtf": r.real_time_factor, "ms": ms})
+    return _run_fastest(runs)
+
+
+def ceilings(
+    traffic: dict[str, Any],
+    hop_us: float,
+    batch_ms: float,
+    cross: dict[str, float] | None = None,
+    cores: int = 2,
+) -> dict[str, Any]:
+    """The real-time factors the graph's message traffic allows (cycle period / time a
+    cycle), from the counted ``traffic`` (`graph_traffic`) and measured hop costs.
+
+    One process (one thread does everything): rclpy time a cycle = deliveries x ``hop_us``
+    (issue 12's definition; a hop is one publish and one callback, the EventsExecutor ping-pong
+    of `hop_latency_us`); the "rclpy only" ceiling is the cycle over that, the one "with
+    compute" adds ``batch_ms``, the batch engine's wall time per cycle of the same stop (the
+    same pure steps without ROS).
+
+    One process per node (``cross``: `cross_process_hop_us`): a cycle cannot be shorter than
+    its critical path, the lockstep chain plant -> BCU and MCU -> plant: two cross-process hops
+    one after the other (``one_way_us`` each), and the plant's and the busier commanding
+    ECU's other messages, each handled in its own process in turn at half the CPU of a hop
+    (``cpu_us_per_hop`` covers a publish and a callback); nor shorter than all messages' CPU
+    spread over ``cores``. "With compute" adds the nodes' own work (their callbacks less their
+    publish calls, measured in the one-process graph): the plant's and that ECU's to the
+    chain, everyone's to the CPU share.
+    """
+    cycle_ms = 10.0
+    res: dict[str, Any] = {}
+    rclpy_ms = traffic["deliveries"] * hop_us / 1e3
+    res["in_process"] = {
+        "rclpy_ms": rclpy_ms,
+        "compute_ms": batch_ms,
+        "rclpy_only": cycle_ms / rclpy_ms,
+        "with_compute": cycle_ms / (rclpy_ms + batch_ms),
+    }
+    if cross is not None:
+        nodes = traffic["by_node"]
+
+        def messages(n: str) -> float:
+            v = nodes.get(n, {})
+            return v.get("publications", 0.0) + v.get("deliveries", 0.0)
+
+        def own_ms(n: str) -> float:
+            v = nodes.get(n, {})
+            return v.get("callback_ms", 0.0) - v.get("publish_ms", 0.0)
+
+        ecu = max(("bcu", "mcu"), key=lambda n: (messages(n), own_ms(n)))
+        per_message_ms = cross["cpu_us_per_hop"] / 2 / 1e3
+        # the two hops of the chain are one publish and one callback in each of the plant and
+        # the ECU: the rest of their messages come on top
+        others = messages("plant") + messages(ecu) - 4
+        chain_ms = 2 * cross["one_way_us"] / 1e3 + others * per_message_ms
+        all_messages = traffic["publications"] + traffic["deliveries"]
+        cpu_ms = all_messages * per_message_ms / cores
+        own_total = sum(own_ms(n) for n in nodes)
+        chain_c = chain_ms + own_ms("plant") + own_ms(ecu)
+        cpu_c = cpu_ms + own_total / cores
+        res["processes"] = {
+            "ecu_on_path": ecu,
+            "chain_ms": chain_ms,
+            "cpu_ms": cpu_ms,
+            "chain_with_compute_ms": chain_c,
+            "cpu_with_compute_ms": cpu_c,
+            "cores": cores,
+            "rclpy_only": cycle_ms / max(chain_ms, cpu_ms),
+            "with_compute": cycle_ms / max(chain_c, cpu_c),
+        }
+    return res
 
 
 def batch_marginal_rtf(repeats: int = 5) -> dict[str, float]:
@@ -199,11 +529,28 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
     res["codec_us_per_frame_worst"] = codec_us_per_frame(500 if quick else 2000)
     res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
     res["hop_latency_us"] = hop_latency_us(300 if quick else 2000)
-    res["batch"] = batch_rtf()
-    res["batch_marginal"] = batch_marginal_rtf(2 if quick else 5)
-    res["graph_in_process"] = graph_rtf(False)
     if processes:
-        res["graph_processes"] = graph_rtf(True)
+        res["hop_cross_process"] = cross_process_hop_us(300 if quick else 1000, 1 if quick else 3)
+    res["traffic"] = graph_traffic()
+    res["batch"] = batch_rtf(1 if quick else 3)
+    res["batch_marginal"] = batch_marginal_rtf(2 if quick else 5)
+    res["graph_in_process"] = graph_rtf(False, 1 if quick else 3)
+    if processes:
+        res["graph_processes"] = graph_rtf(True, 1 if quick else 2)
+    res["ceilings"] = ceilings(
+        res["traffic"],
+        res["hop_latency_us"]["events"],
+        res["batch"]["ms"],
+        res.get("hop_cross_process"),
+        os.cpu_count() or 1,
+    )
+    reached = {"graph_in_process": "in_process", "graph_processes": "processes"}
+    for key, which in reached.items():
+        if key in res:
+            c = res["ceilings"][which]
+            rtf = res[key]["rtf"]
+            c["reached_rclpy_only"] = rtf / c["rclpy_only"]
+            c["reached_with_compute"] = rtf / c["with_compute"]
     res["graph_vs_batch_wall_ratio"] = res["graph_in_process"]["wall_s"] / res["batch"]["wall_s"]
     res["sweep"] = sweep_throughput(quick)
     return res
@@ -221,6 +568,19 @@ def format_bench(r: dict[str, Any]) -> str:
         f"rclpy hop in one process: EventsExecutor {hop['events']:.0f} us, "
         f"SingleThreadedExecutor {hop['single_threaded']:.0f} us"
     )
+    if "hop_cross_process" in r:
+        x = r["hop_cross_process"]
+        lines.append(
+            f"rclpy hop between two processes (EventsExecutor): {x['one_way_us']:.0f} us one way, "
+            f"{x['cpu_us_per_hop']:.0f} us CPU a hop (both ends)"
+        )
+    if "traffic" in r:
+        t = r["traffic"]
+        lines.append(
+            f"graph traffic per 10 ms cycle, counted in a run: {t['publications']:.1f} "
+            f"publications, {t['deliveries']:.1f} deliveries ({t['raw_deliveries']:.1f} of them "
+            f"raw, to the MCAP recorder)"
+        )
     for key, label in (
         ("batch", "batch engine"),
         ("graph_in_process", "graph, one process"),
@@ -232,6 +592,7 @@ def format_bench(r: dict[str, Any]) -> str:
                 f"{label:30s} {BENCH_SCENARIO}: {v['sim_s']:.2f} s simulated in "
                 f"{v['wall_s']:.2f} s wall, real-time factor {v['rtf']:.1f}"
             )
+            lines.extend(_ceiling_lines(r, key))
     if "batch_marginal" in r:
         m = r["batch_marginal"]
         lines.append(
@@ -255,3 +616,30 @@ def format_bench(r: dict[str, Any]) -> str:
             + ")"
         )
     return "\n".join(lines)
+
+
+def _ceiling_lines(r: dict[str, Any], key: str) -> list[str]:
+    """The ceiling lines under a graph figure (`ceilings`)."""
+    c = r.get("ceilings", {})
+    if key == "graph_in_process" and "in_process" in c:
+        v = c["in_process"]
+        hop = r["hop_latency_us"]["events"]
+        return [
+            f"  ceiling, rclpy only: {v['rclpy_only']:.1f} ({r['traffic']['deliveries']:.1f} "
+            f"deliveries x {hop:.0f} us hop = {v['rclpy_ms']:.2f} ms a cycle), "
+            f"{v['reached_rclpy_only']:.0%} reached   (goal >= {GRAPH_CEILING_SHARE_GOAL:.0%})",
+            f"  ceiling with the batch engine's compute (+{v['compute_ms']:.2f} ms a cycle): "
+            f"{v['with_compute']:.1f}, {v['reached_with_compute']:.0%} reached",
+        ]
+    if key == "graph_processes" and "processes" in c:
+        v = c["processes"]
+        return [
+            f"  ceiling, rclpy only: {v['rclpy_only']:.1f} (critical path plant -> "
+            f"{v['ecu_on_path']} -> plant {v['chain_ms']:.2f} ms a cycle, all messages' CPU on "
+            f"{v['cores']} cores {v['cpu_ms']:.2f} ms), {v['reached_rclpy_only']:.0%} reached",
+            f"  ceiling with the nodes' own work (path {v['chain_with_compute_ms']:.2f} ms, CPU "
+            f"{v['cpu_with_compute_ms']:.2f} ms a cycle): {v['with_compute']:.1f}, "
+            f"{v['reached_with_compute']:.0%} reached   (goal: real-time factor >= "
+            f"{GRAPH_PROCESSES_RTF_GOAL:.0f})",
+        ]
+    return []
