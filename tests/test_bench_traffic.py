@@ -89,6 +89,9 @@ def _traffic() -> dict:
         "publications": 17.0,
         "deliveries": 32.0,
         "raw_deliveries": 17.0,
+        "wall_ms": 2.5,
+        "nodes_own_ms": 1.2,
+        "rclpy_ms": 1.3,
         "by_node": {
             "plant": node | {"publications": 12.0, "deliveries": 2.0, "callback_ms": 0.5},
             "bcu": node | {"publications": 2.0, "deliveries": 5.0, "callback_ms": 0.3},
@@ -150,3 +153,5 @@ def test_format_bench_prints_the_ceiling_next_to_each_graph_figure() -> None:
     assert "critical path plant -> bcu -> plant 0.71 ms" in lines[per + 1]
     assert "20% reached" in lines[per + 1] and "50% reached" in lines[per + 2]
     assert "17.0 publications, 32.0 deliveries (17.0 of them raw" in format_bench(r)
+    assert "2.50 ms wall = the nodes' own work 1.20 ms" in format_bench(r)
+    assert "the recorder's 0.20 ms) + rclpy 1.30 ms" in format_bench(r)

@@ -142,13 +142,14 @@ def _hop_latency_us(executor_cls: type, round_trips: int) -> float:
         release(domain)
 
 
-def hop_latency_us(round_trips: int = 2000) -> dict[str, float]:
-    """Mean one-way hop (publish -> callback) between two nodes in one process, per executor."""
+def hop_latency_us(round_trips: int = 2000, repeats: int = 1) -> dict[str, float]:
+    """Mean one-way hop (publish -> callback) between two nodes in one process, per executor;
+    the EventsExecutor's the fastest of ``repeats`` runs."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
 
     return {
-        "events": _hop_latency_us(EventsExecutor, round_trips),
+        "events": min(_hop_latency_us(EventsExecutor, round_trips) for _ in range(repeats)),
         "single_threaded": _hop_latency_us(SingleThreadedExecutor, round_trips),
     }
 
@@ -386,35 +387,30 @@ def graph_traffic() -> dict[str, Any]:
 
 
 def _run_fastest(runs: list[dict[str, float]]) -> dict[str, float]:
+    """The run of least wall time, with how many there were."""
     best = min(runs, key=lambda r: r["wall_s"])
     return best | {"runs": len(runs)}
 
 
-def graph_rtf(processes: bool, repeats: int = 1) -> dict[str, float]:
-    """The recorded lockstep graph run of the bench scenario; the fastest of ``repeats``."""
+def graph_rtf(processes: bool) -> dict[str, float]:
+    """One recorded lockstep graph run of the bench scenario (wall time from cycle 0 on)."""
     from ebus_sim.engines.runner import run_scenario
 
-    runs = []
-    for _ in range(repeats):
-        o = run_scenario(BENCH_SCENARIO, "proposed", processes=processes, engine="graph")
-        runs.append({"sim_s": o.sim_s, "wall_s": o.wall_s, "rtf": o.real_time_factor})
-    return _run_fastest(runs)
+    o = run_scenario(BENCH_SCENARIO, "proposed", processes=processes, engine="graph")
+    return {"sim_s": o.sim_s, "wall_s": o.wall_s, "rtf": o.real_time_factor}
 
 
-def batch_rtf(repeats: int = 1) -> dict[str, float]:
-    """The batch engine on the bench scenario; wall time of its cycle loop (`run_batch`), per
-    simulated cycle too; the fastest of ``repeats``."""
+def batch_rtf() -> dict[str, float]:
+    """One batch engine run of the bench scenario: wall time of its cycle loop (`run_batch`),
+    and per simulated cycle (``ms``)."""
     from ebus_msgs_py.topics import CYCLE_S
     from ebus_sim.config.scenario import load
     from ebus_sim.engines.batch import run_batch
 
     sc, _ = load(BENCH_SCENARIO)
-    runs = []
-    for _ in range(repeats):
-        r = run_batch(sc, "proposed")
-        ms = r.wall_s / round(r.sim_s / CYCLE_S) * 1e3
-        runs.append({"sim_s": r.sim_s, "wall_s": r.wall_s, "rtf": r.real_time_factor, "ms": ms})
-    return _run_fastest(runs)
+    r = run_batch(sc, "proposed")
+    ms = r.wall_s / round(r.sim_s / CYCLE_S) * 1e3
+    return {"sim_s": r.sim_s, "wall_s": r.wall_s, "rtf": r.real_time_factor, "ms": ms}
 
 
 def ceilings(
@@ -528,15 +524,23 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
     res: dict[str, Any] = {"machine": machine()}
     res["codec_us_per_frame_worst"] = codec_us_per_frame(500 if quick else 2000)
     res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
-    res["hop_latency_us"] = hop_latency_us(300 if quick else 2000)
+    res["hop_latency_us"] = hop_latency_us(300 if quick else 2000, 1 if quick else 3)
     if processes:
         res["hop_cross_process"] = cross_process_hop_us(300 if quick else 1000, 1 if quick else 3)
     res["traffic"] = graph_traffic()
-    res["batch"] = batch_rtf(1 if quick else 3)
-    res["batch_marginal"] = batch_marginal_rtf(2 if quick else 5)
-    res["graph_in_process"] = graph_rtf(False, 1 if quick else 3)
+    # the batch engine and the graph alternately, so that a busy minute on this shared machine
+    # does not fall on one of them only; the fastest of each counts
+    runs: dict[str, list[dict[str, float]]] = {"batch": [], "in": [], "per_node": []}
+    for i in range(1 if quick else 3):
+        runs["batch"].append(batch_rtf())
+        runs["in"].append(graph_rtf(False))
+        if processes and i < 2:
+            runs["per_node"].append(graph_rtf(True))
+    res["batch"] = _run_fastest(runs["batch"])
+    res["graph_in_process"] = _run_fastest(runs["in"])
     if processes:
-        res["graph_processes"] = graph_rtf(True, 1 if quick else 2)
+        res["graph_processes"] = _run_fastest(runs["per_node"])
+    res["batch_marginal"] = batch_marginal_rtf(2 if quick else 5)
     res["ceilings"] = ceilings(
         res["traffic"],
         res["hop_latency_us"]["events"],
@@ -580,6 +584,12 @@ def format_bench(r: dict[str, Any]) -> str:
             f"graph traffic per 10 ms cycle, counted in a run: {t['publications']:.1f} "
             f"publications, {t['deliveries']:.1f} deliveries ({t['raw_deliveries']:.1f} of them "
             f"raw, to the MCAP recorder)"
+        )
+        rec = t["by_node"].get("ebus_recorder", {}).get("callback_ms", 0.0)
+        lines.append(
+            f"  that run, a cycle: {t['wall_ms']:.2f} ms wall = the nodes' own work "
+            f"{t['nodes_own_ms']:.2f} ms (in their callbacks less publish; the recorder's "
+            f"{rec:.2f} ms) + rclpy {t['rclpy_ms']:.2f} ms (publish, take, deserialise, dispatch)"
         )
     for key, label in (
         ("batch", "batch engine"),
