@@ -521,21 +521,34 @@ def sweep_throughput(quick: bool = False) -> dict[str, Any]:
 
 
 def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
+
     res: dict[str, Any] = {"machine": machine()}
     res["codec_us_per_frame_worst"] = codec_us_per_frame(500 if quick else 2000)
     res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
-    res["hop_latency_us"] = hop_latency_us(300 if quick else 2000, 1 if quick else 3)
-    if processes:
-        res["hop_cross_process"] = cross_process_hop_us(300 if quick else 1000, 1 if quick else 3)
+    trips = 300 if quick else 2000
     res["traffic"] = graph_traffic()
-    # the batch engine and the graph alternately, so that a busy minute on this shared machine
-    # does not fall on one of them only; the fastest of each counts
-    runs: dict[str, list[dict[str, float]]] = {"batch": [], "in": [], "per_node": []}
+    # the hops, the batch engine and the graph alternately, so that a busy minute on this shared
+    # machine does not fall on one of them only (a ceiling and the figure it is set against are
+    # measured minutes apart at most); the fastest of each counts
+    runs: dict[str, list[Any]] = {k: [] for k in ("hop", "cross", "batch", "in", "per_node")}
     for i in range(1 if quick else 3):
+        runs["hop"].append(_hop_latency_us(EventsExecutor, trips))
+        if processes:
+            runs["cross"].append(cross_process_hop_us(trips // 2, 1))
         runs["batch"].append(batch_rtf())
         runs["in"].append(graph_rtf(False))
         if processes and i < 2:
             runs["per_node"].append(graph_rtf(True))
+    res["hop_latency_us"] = {
+        "events": min(runs["hop"]),
+        "single_threaded": _hop_latency_us(SingleThreadedExecutor, trips),
+        "runs": len(runs["hop"]),
+    }
+    if processes:
+        best = min(runs["cross"], key=lambda r: r["one_way_us"])
+        res["hop_cross_process"] = best | {"repeats": len(runs["cross"])}
     res["batch"] = _run_fastest(runs["batch"])
     res["graph_in_process"] = _run_fastest(runs["in"])
     if processes:
