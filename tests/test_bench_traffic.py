@@ -124,13 +124,18 @@ def test_ceilings_from_known_traffic_and_hop_costs() -> None:
     assert per["rclpy_only"] == pytest.approx(10 / 0.735)  # the CPU share is the longer
     assert per["with_compute"] == pytest.approx(10 / 1.51)  # here the path is
     assert "processes" not in ceilings(_traffic(), 25.0, 0.75)
+    replayed = ceilings(_traffic(), 25.0, 0.75, replay_ms=1.25)["in_process"]
+    assert replayed["replay_rclpy_only"] == pytest.approx(8.0)
+    assert replayed["replay_with_compute"] == pytest.approx(5.0)
+    assert replayed["rclpy_only"] == pytest.approx(12.5)  # the issue's definition beside it
 
 
 def test_format_bench_prints_the_ceiling_next_to_each_graph_figure() -> None:
     traffic = _traffic()
-    c = ceilings(traffic, 25.0, 0.75, {"one_way_us": 100.0, "cpu_us_per_hop": 60.0})
+    c = ceilings(traffic, 25.0, 0.75, {"one_way_us": 100.0, "cpu_us_per_hop": 60.0}, 2, 1.25)
     run = {"sim_s": 4.18, "wall_s": 1.0, "rtf": 4.18}
     c["in_process"] |= {"reached_rclpy_only": 0.33, "reached_with_compute": 0.65}
+    c["in_process"] |= {"reached_replay_rclpy_only": 0.5, "reached_replay_with_compute": 0.8}
     c["processes"] |= {"reached_rclpy_only": 0.2, "reached_with_compute": 0.5}
     r = {
         "machine": "m",
@@ -149,9 +154,40 @@ def test_format_bench_prints_the_ceiling_next_to_each_graph_figure() -> None:
     assert "ceiling, rclpy only: 12.5 (32.0 deliveries x 25 us hop" in lines[one + 1]
     assert "33% reached" in lines[one + 1]
     assert "6.5, 65% reached" in lines[one + 2]
+    assert (
+        "replayed between idle nodes (1.25 ms a cycle): rclpy only 8.0, 50% reached"
+        in (lines[one + 3])
+    )
+    assert "with the batch engine's compute 5.0, 80% reached" in lines[one + 3]
     per = lines.index(next(x for x in lines if x.startswith("graph, one process per node")))
     assert "critical path plant -> bcu -> plant 0.71 ms" in lines[per + 1]
     assert "20% reached" in lines[per + 1] and "50% reached" in lines[per + 2]
     assert "17.0 publications, 32.0 deliveries (17.0 of them raw" in format_bench(r)
     assert "2.50 ms wall = the nodes' own work 1.20 ms" in format_bench(r)
     assert "the recorder's 0.20 ms) + rclpy 1.30 ms" in format_bench(r)
+
+
+def test_replay_traffic_replays_every_cyclic_publication_and_delivery() -> None:
+    """Two cyclic topics, three subscriptions (typed and raw); /diagnostics (not cyclic) is
+    left out. A cycle whose deliveries did not all arrive would raise."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import UInt8MultiArray
+
+    from ebus_sim.studies.bench import Traffic, replay_traffic
+
+    t = Traffic()
+    t.publications.update({("plant", "/clock"): 5, ("bcu", "/can/bcu_tx"): 5})
+    t.deliveries.update(
+        {
+            ("ebus_recorder", "/clock", True): 5,
+            ("mcu", "/can/bcu_tx", True): 5,
+            ("vcu", "/can/bcu_tx", False): 5,
+            ("ebus_recorder", "/diagnostics", True): 1,
+        }
+    )
+    t.samples.update(
+        {("plant", "/clock"): Clock(), ("bcu", "/can/bcu_tx"): UInt8MultiArray(data=bytes(16))}
+    )
+    r = replay_traffic(t, cycles=5, repeats=1)
+    assert (r["publications"], r["deliveries"]) == (2.0, 3.0)
+    assert r["ms"] > 0

@@ -276,12 +276,14 @@ def cross_process_hop_us(round_trips: int = 1000, repeats: int = 3) -> dict[str,
 @dataclass
 class Traffic:
     """What `count_traffic` saw, per node name: publications and subscription callbacks
-    (deliveries) by topic, and the time spent in publish() calls and in the callbacks."""
+    (deliveries) by topic, the time spent in publish() calls and in the callbacks, and the
+    last message published on each topic (for `replay_traffic`)."""
 
     publications: Counter = field(default_factory=Counter)  # (node, topic) -> calls
     deliveries: Counter = field(default_factory=Counter)  # (node, topic, raw) -> callbacks
     publish_s: Counter = field(default_factory=Counter)  # (node, topic) -> s in publish()
     callback_s: Counter = field(default_factory=Counter)  # (node, topic) -> s in callbacks
+    samples: dict = field(default_factory=dict)  # (node, topic) -> last message published
 
     def per_cycle(self, cycles: int, topics: Any = None) -> dict[str, Any]:
         """Counts per cycle, only of ``topics`` (names; default: the topic table: what rclpy
@@ -343,6 +345,7 @@ def count_traffic() -> Iterator[Traffic]:
             publish(msg)
             traffic.publish_s[key] += clock() - t0
             traffic.publications[key] += 1
+            traffic.samples[key] = msg
 
         pub.publish = counted
         return pub
@@ -366,12 +369,95 @@ def count_traffic() -> Iterator[Traffic]:
         Node.create_publisher, Node.create_subscription = create_publisher, create_subscription
 
 
-def graph_traffic() -> dict[str, Any]:
+def replay_traffic(traffic: Traffic, cycles: int = 300, repeats: int = 3) -> dict[str, float]:
+    """The rclpy time a cycle of the graph's own traffic takes, measured: the nodes of the
+    counted run as idle nodes in one process (EventsExecutor, the graph's), each publishing the
+    last message it published in the run on each of its cyclic topics, every subscription of
+    the run in place (typed or raw, as it was) with a callback that only counts; a cycle is
+    every publication once and every delivery it makes. Per cycle, the fastest of
+    ``repeats`` runs of ``cycles`` cycles (20 more first, not timed). /diagnostics (once in 100
+    cycles) is left out."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from rclpy.task import Future
+
+    from ebus_msgs_py.topics import CYCLE_S, TOPICS
+    from ebus_sim.engines.domains import release, reserve_domain_id
+
+    def cyclic(topic: str) -> bool:
+        return topic in TOPICS and TOPICS[topic].rate_hz == 1.0 / CYCLE_S
+
+    pubs = [k for k in traffic.publications if cyclic(k[1])]
+    subs = [k for k in traffic.deliveries if cyclic(k[1])]
+    names = sorted({n for n, _ in pubs} | {n for n, *_ in subs})
+    domain = reserve_domain_id()
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    ex = EventsExecutor(context=ctx)
+    nodes = {n: Node(n, context=ctx) for n in names}
+    for n in nodes.values():
+        ex.add_node(n)
+    state: dict[str, Any] = {"got": 0, "done": Future()}
+
+    def on_message(_msg) -> None:
+        state["got"] += 1
+        if state["got"] == len(subs):
+            state["done"].set_result(True)
+
+    try:
+        for node, topic, raw in subs:
+            row = TOPICS[topic]
+            nodes[node].create_subscription(
+                row.msg_class, row.relative, on_message, row.qos_profile, raw=raw
+            )
+        publishers = []
+        for node, topic in pubs:
+            row = TOPICS[topic]
+            pub = nodes[node].create_publisher(row.msg_class, row.relative, row.qos_profile)
+            publishers.append((pub, traffic.samples[node, topic], sum(s[1] == topic for s in subs)))
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and any(
+            p.get_subscription_count() < k for p, _, k in publishers
+        ):
+            ex.spin_once(timeout_sec=0.01)
+
+        def run(k: int) -> float:
+            t0 = time.perf_counter()
+            for _ in range(k):
+                state["got"], state["done"] = 0, Future()
+                for pub, msg, _ in publishers:
+                    pub.publish(msg)
+                ex.spin_until_future_complete(state["done"], timeout_sec=10)
+                if not state["done"].done():
+                    raise RuntimeError("replayed traffic: a cycle's deliveries did not arrive")
+            return (time.perf_counter() - t0) / k
+
+        run(20)
+        ms = min(run(cycles) for _ in range(repeats)) * 1e3
+    finally:
+        for n in nodes.values():
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+        rclpy.try_shutdown(context=ctx)
+        release(domain)
+    return {
+        "ms": ms,
+        "publications": float(len(pubs)),
+        "deliveries": float(len(subs)),
+        "cycles": cycles,
+        "repeats": repeats,
+    }
+
+
+def graph_traffic() -> tuple[dict[str, Any], Traffic]:
     """The graph's message traffic per cycle, counted in a recorded lockstep run of the bench
     scenario in one process (`count_traffic`); with one process per node the nodes and the
     recorder are the same, so is the traffic. Also what the run's time splits into: the
     nodes' own work (in their callbacks, less their publish calls) and rclpy (the rest:
-    publish, take, deserialise, dispatch)."""
+    publish, take, deserialise, dispatch). Returns the figures and what was counted."""
     from ebus_msgs_py.topics import CYCLE_S
     from ebus_sim.engines.runner import run_scenario
 
@@ -383,7 +469,7 @@ def graph_traffic() -> dict[str, Any]:
     res["wall_ms"] = o.wall_s / cycles * 1e3
     res["nodes_own_ms"] = own
     res["rclpy_ms"] = res["wall_ms"] - own
-    return res
+    return res, traffic
 
 
 def _run_fastest(runs: list[dict[str, float]]) -> dict[str, float]:
@@ -419,6 +505,7 @@ def ceilings(
     batch_ms: float,
     cross: dict[str, float] | None = None,
     cores: int = 2,
+    replay_ms: float | None = None,
 ) -> dict[str, Any]:
     """The real-time factors the graph's message traffic allows (cycle period / time a
     cycle), from the counted ``traffic`` (`graph_traffic`) and measured hop costs.
@@ -427,7 +514,10 @@ def ceilings(
     (issue 12's definition; a hop is one publish and one callback, the EventsExecutor ping-pong
     of `hop_latency_us`); the "rclpy only" ceiling is the cycle over that, the one "with
     compute" adds ``batch_ms``, the batch engine's wall time per cycle of the same stop (the
-    same pure steps without ROS).
+    same pure steps without ROS). ``replay_ms``: the rclpy time a cycle measured by replaying
+    the cycle's own messages (`replay_traffic`); it gives the same two ceilings again
+    (``replay_rclpy_only``, ``replay_with_compute``): the issue's hop is the cheapest message
+    there is (32 bytes of UInt8MultiArray), the graph's /io and /plant messages cost more.
 
     One process per node (``cross``: `cross_process_hop_us`): a cycle cannot be shorter than
     its critical path, the lockstep chain plant -> BCU and MCU -> plant: two cross-process hops
@@ -447,6 +537,12 @@ def ceilings(
         "rclpy_only": cycle_ms / rclpy_ms,
         "with_compute": cycle_ms / (rclpy_ms + batch_ms),
     }
+    if replay_ms is not None:
+        res["in_process"] |= {
+            "replay_ms": replay_ms,
+            "replay_rclpy_only": cycle_ms / replay_ms,
+            "replay_with_compute": cycle_ms / (replay_ms + batch_ms),
+        }
     if cross is not None:
         nodes = traffic["by_node"]
 
@@ -528,13 +624,16 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
     res["codec_us_per_frame_worst"] = codec_us_per_frame(500 if quick else 2000)
     res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
     trips = 300 if quick else 2000
-    res["traffic"] = graph_traffic()
+    res["traffic"], traffic = graph_traffic()
     # the hops, the batch engine and the graph alternately, so that a busy minute on this shared
     # machine does not fall on one of them only (a ceiling and the figure it is set against are
     # measured minutes apart at most); the fastest of each counts
-    runs: dict[str, list[Any]] = {k: [] for k in ("hop", "cross", "batch", "in", "per_node")}
+    runs: dict[str, list[Any]] = {
+        k: [] for k in ("hop", "replay", "cross", "batch", "in", "per_node")
+    }
     for i in range(1 if quick else 3):
         runs["hop"].append(_hop_latency_us(EventsExecutor, trips))
+        runs["replay"].append(replay_traffic(traffic, 100 if quick else 300, 1))
         if processes:
             runs["cross"].append(cross_process_hop_us(trips // 2, 1))
         runs["batch"].append(batch_rtf())
@@ -546,6 +645,7 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
         "single_threaded": _hop_latency_us(SingleThreadedExecutor, trips),
         "runs": len(runs["hop"]),
     }
+    res["replay"] = min(runs["replay"], key=lambda r: r["ms"]) | {"repeats": len(runs["replay"])}
     if processes:
         best = min(runs["cross"], key=lambda r: r["one_way_us"])
         res["hop_cross_process"] = best | {"repeats": len(runs["cross"])}
@@ -560,14 +660,15 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
         res["batch"]["ms"],
         res.get("hop_cross_process"),
         os.cpu_count() or 1,
+        res["replay"]["ms"],
     )
     reached = {"graph_in_process": "in_process", "graph_processes": "processes"}
     for key, which in reached.items():
         if key in res:
             c = res["ceilings"][which]
             rtf = res[key]["rtf"]
-            c["reached_rclpy_only"] = rtf / c["rclpy_only"]
-            c["reached_with_compute"] = rtf / c["with_compute"]
+            for name in [k for k in c if k.endswith(("rclpy_only", "with_compute"))]:
+                c[f"reached_{name}"] = rtf / c[name]
     res["graph_vs_batch_wall_ratio"] = res["graph_in_process"]["wall_s"] / res["batch"]["wall_s"]
     res["sweep"] = sweep_throughput(quick)
     return res
@@ -653,7 +754,16 @@ def _ceiling_lines(r: dict[str, Any], key: str) -> list[str]:
             f"{v['reached_rclpy_only']:.0%} reached   (goal >= {GRAPH_CEILING_SHARE_GOAL:.0%})",
             f"  ceiling with the batch engine's compute (+{v['compute_ms']:.2f} ms a cycle): "
             f"{v['with_compute']:.1f}, {v['reached_with_compute']:.0%} reached",
-        ]
+        ] + (
+            [
+                f"  with the cycle's own messages replayed between idle nodes "
+                f"({v['replay_ms']:.2f} ms a cycle): rclpy only {v['replay_rclpy_only']:.1f}, "
+                f"{v['reached_replay_rclpy_only']:.0%} reached; with the batch engine's compute "
+                f"{v['replay_with_compute']:.1f}, {v['reached_replay_with_compute']:.0%} reached"
+            ]
+            if "replay_ms" in v
+            else []
+        )
     if key == "graph_processes" and "processes" in c:
         v = c["processes"]
         return [
