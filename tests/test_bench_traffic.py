@@ -162,7 +162,9 @@ def test_format_bench_prints_the_ceiling_next_to_each_graph_figure() -> None:
     per = lines.index(next(x for x in lines if x.startswith("graph, one process per node")))
     assert "critical path plant -> bcu -> plant 0.71 ms" in lines[per + 1]
     assert "20% reached" in lines[per + 1] and "50% reached" in lines[per + 2]
-    assert "17.0 publications, 32.0 deliveries (17.0 of them raw" in format_bench(r)
+    assert "17.0 publications, 32.0 deliveries (17.0 to the MCAP recorder; 17.0 raw" in (
+        format_bench(r)
+    )
     assert "2.50 ms wall = the nodes' own work 1.20 ms" in format_bench(r)
     assert "the recorder's 0.20 ms) + rclpy 1.30 ms" in format_bench(r)
 

@@ -694,12 +694,13 @@ def format_bench(r: dict[str, Any]) -> str:
         )
     if "traffic" in r:
         t = r["traffic"]
+        rec = t["by_node"].get("ebus_recorder", {})
         lines.append(
             f"graph traffic per 10 ms cycle, counted in a run: {t['publications']:.1f} "
-            f"publications, {t['deliveries']:.1f} deliveries ({t['raw_deliveries']:.1f} of them "
-            f"raw, to the MCAP recorder)"
+            f"publications, {t['deliveries']:.1f} deliveries ({rec.get('deliveries', 0.0):.1f} to "
+            f"the MCAP recorder; {t['raw_deliveries']:.1f} raw: the recorder's and the ECUs' CAN)"
         )
-        rec = t["by_node"].get("ebus_recorder", {}).get("callback_ms", 0.0)
+        rec = rec.get("callback_ms", 0.0)
         lines.append(
             f"  that run, a cycle: {t['wall_ms']:.2f} ms wall = the nodes' own work "
             f"{t['nodes_own_ms']:.2f} ms (in their callbacks less publish; the recorder's "
