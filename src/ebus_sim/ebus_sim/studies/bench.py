@@ -263,6 +263,8 @@ def cross_process_hop_us(round_trips: int = 1000, repeats: int = 3) -> dict[str,
                 res[role] = json.loads(stdout.strip().splitlines()[-1])
         finally:
             release(domain)
+        if res["ping"]["wall_s"] <= 0:
+            raise RuntimeError("ping-pong between two processes did not complete its round trips")
         hops = 2 * round_trips
         run = {
             "one_way_us": res["ping"]["wall_s"] / hops * 1e6,
