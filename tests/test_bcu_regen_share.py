@@ -85,27 +85,13 @@ def test_no_regen_allowed_means_no_motor_share() -> None:
 
 
 def inputs() -> BcuInputs:
-    return BcuInputs(
-        t_s=1.0,
-        wheel_speed_rad_s=(19.0, 19.0, 18.0, 18.0),
-        chamber_pressure_pa=(400e3, 400e3, 300e3, 300e3),
-        foot_valve_pressure_pa=800e3,
-        accel_x_mps2=-5.0,
-        yaw_rate_rad_s=0.0,
-        pedal_travel=1.0,
-        demand_decel_mps2=8.0,
-        vehicle_mode=1,
-        vcu_demand_valid=True,
-        regen_allowance_nm=2500.0,
-        regen_enable=True,
-        regen_allowance_valid=True,
-        mcu_actual_torque_nm=0.0,
-        mcu_motor_speed_rad_s=230.0,
-        mcu_avail_regen_nm=1000.0,
-        mcu_avail_drive_nm=500.0,
-        mcu_fault_flags=0,
-        mcu_valid=True,
-    )
+    """Braking hard at 30 km/h, every link valid, the MCU offering 1000 N m of shaft regen."""
+    links = {"vcu_demand_valid": True, "regen_allowance_valid": True, "mcu_valid": True}
+    vcu = {"pedal_travel": 1.0, "demand_decel_mps2": 8.0, "vehicle_mode": 1, "regen_enable": True}
+    mcu = {"regen_allowance_nm": 2500.0, "mcu_avail_regen_nm": 1000.0, "mcu_avail_drive_nm": 500.0}
+    wheels = (19.0, 19.0, 18.0, 18.0)
+    pressures = (400e3, 400e3, 300e3, 300e3)
+    return BcuInputs(1.0, wheels, pressures, 800e3, -5.0, 0.0, **links, **vcu, **mcu)
 
 
 def test_the_valves_take_what_the_motor_does_not() -> None:
