@@ -131,14 +131,11 @@ def test_on_low_mu_the_rear_tyres_bind_and_the_potential_is_eta_times_their_work
     pot, why = regen_potential_of(run)
     assert why == "" and pot is not None
     assert np.all(pot.tyre_nm < pot.envelope_nm) and np.all(pot.tyre_nm < pot.trace_nm)
-    # the tyres at peak plus slowing the rear wheels' spin and the rotor at the trace's 1 m/s^2
-    r, i = plant.wheel_radius_m, plant.driveline_ratio
-    j_rear = 2 * plant.wheel_rear_inertia_kg_m2 + plant.motor_inertia_kg_m2 * i**2
-    force = 2 * mu_rear * fz_rear + j_rear * 1.0 / r**2  # N at the road
-    np.testing.assert_allclose(pot.torque_nm, force * r / i, rtol=1e-12)
-    # P = T_tyre (v i / r) eta = eta force v: the integral is eta force x distance
+    t_tyre = 2 * mu_rear * fz_rear * plant.wheel_radius_m / plant.driveline_ratio
+    np.testing.assert_allclose(pot.torque_nm, t_tyre, rtol=1e-12)
+    # P = T_tyre (v i / r) eta = eta 2 mu F_z v: the integral is eta 2 mu F_z x distance
     distance = float(run.x_m[-1] - run.x_m[0])
-    expected = eta * force * distance
+    expected = eta * 2 * mu_rear * fz_rear * distance
     assert pot.energy_j == pytest.approx(expected, rel=REL)
     # the open differential: the side with less grip sets both (rr on 0.5 changes nothing)
     split = dataclasses.replace(run, mu_peak=np.tile((0.1, 0.1, mu_rear, 0.5), (run.t_s.size, 1)))

@@ -48,21 +48,20 @@ Definitions (all times from the recording's simulated clock; thresholds in `Metr
   at the battery terminals, along this run's own speed trace: the integral over the run
   (trapezoid over the samples) of
     P = min(T* omega_m eta(T*, omega_m), P_chg(SOC)),   T* = min(T_env, T_tyre, T_trace) >= 0,
-  at each sample, with a = -dv_x/dt (central differences, ``numpy.gradient``) and
+  at each sample, with
   omega_m = max(v_x, 0) i / r: the vehicle's speed, not a wheel's (wheel slip earns nothing);
   T_env = the plant's regen envelope at omega_m (``ebus_plant.motor.torque_limits_nm``: T_max
   below base speed, P_max / omega above, the low-speed regen fade, and the battery's charge
   power through the efficiency map) with the charge power limit P_chg(SOC) of
   ``ebus_plant.battery.power_limits_w`` (power and current limits, OCV from
   ``open_circuit_voltage_v``) at the sample's SOC;
-  T_tyre = (2 min(mu_rl F_z,rl, mu_rr F_z,rr) r + J_rear max(0, a) / r) / i: the rear axle at
-  the road's peak friction (mu_peak and the normal loads of /plant/tyres under each rear
-  wheel; the open differential gives both rear wheels the same torque, so the side with less
-  grip sets it) plus what slowing the parts the motor turns along the trace takes, not through
-  the tyres (J_rear = 2 J_w,rear + J_m i^2: the rear wheels' spin and the rotor);
-  T_trace = max(0, m_eq a - F_drag - F_roll) r / i: the braking the trace itself needed, so
-  the potential never exceeds the stop's own braking: m_eq = m + (2 J_w,front + J_rear) / r^2
-  (body, wheel spins and rotor, as the plant's kinetic energy), F_drag = 0.5 rho C_D A v_x^2
+  T_tyre = 2 min(mu_rl F_z,rl, mu_rr F_z,rr) r / i: the rear axle at the road's peak friction
+  (mu_peak and the normal loads of /plant/tyres under each rear wheel); the open differential
+  gives both rear wheels the same torque, so the side with less grip sets it;
+  T_trace = max(0, m_eq (-dv_x/dt) - F_drag - F_roll) r / i: the braking the trace itself
+  needed, so the potential never exceeds the stop's own braking: m_eq = m + (2 J_w,front +
+  2 J_w,rear + J_m i^2) / r^2 (body, wheel spins and rotor, as the plant's kinetic energy),
+  dv_x/dt by central differences (``numpy.gradient``), F_drag = 0.5 rho C_D A v_x^2
   (``ebus_plant.body.air_drag_n``), F_roll = f_r sum F_z (the rolling resistance moments of
   ``ebus_plant.tyre``, over r): what drag and rolling resistance took needed no brake;
   eta = the plant's motor + inverter efficiency map, generating (electrical = mech * eta).
@@ -75,12 +74,9 @@ Definitions (all times from the recording's simulated clock; thresholds in `Metr
   power limit into torque with its constant efficiency 0.96, above the map's top (95.9 %):
   where the battery limits, the MCU offers 1 % (above 150 rad/s) to 5 % (near 90 rad/s) less
   regen torque than T_env (tests/test_regen_potential.py); the potential is the plant's, a
-  bound a controller that respects the MCU cannot quite reach. It bounds a whole stop, not
-  each stretch of it: the rotor and the wheels can slow ahead of the body (wheel slip, the
-  half-shafts' twist) and give up spin energy early (snow, proposed: 14.9 kJ recovered
-  before ABS against a potential of 14.1 kJ there, in the pedal's first 0.16 s). None with a
-  note when the run lacks its plant parameters, SOC, peak friction or normal loads.
-  `regen_potential` gives the per-sample bounds and power.
+  bound a controller that respects the MCU cannot quite reach. None with a note when the run
+  lacks its plant parameters, SOC, peak friction or normal loads. `regen_potential` gives the
+  per-sample bounds and power.
 - regen_share: regen_energy_j / regen_potential_j; None when the potential is below
   ``regen_share_min_potential_j`` (1 kJ: a run without braking).
 - abs_active_s (truth, per wheel in abs_active_s_per_wheel; any wheel for the total): time a
@@ -508,15 +504,13 @@ def regen_potential(run: RunSeries, plant: Any) -> RegenPotential:
     w_m = v * (i / r)
     fz = np.asarray(run.normal_load_n, dtype=float)
     mu = np.asarray(run.mu_peak, dtype=float)
-    decel = -np.gradient(np.asarray(run.vx_mps, dtype=float), t)
-    # (b): equal torque on both rear wheels, so the side with less grip sets it; plus what
-    # slowing the rotor and the rear wheels' spin along the trace takes (not through the tyres)
-    j_rear = 2.0 * plant.wheel_rear_inertia_kg_m2 + plant.motor_inertia_kg_m2 * i * i
-    grip = 2.0 * np.minimum(mu[:, 2] * fz[:, 2], mu[:, 3] * fz[:, 3]) * r
-    tyre = (grip + j_rear * np.maximum(decel, 0.0) / r) / i
+    # (b): equal torque on both rear wheels, so the side with less grip sets it
+    tyre = 2.0 * np.minimum(mu[:, 2] * fz[:, 2], mu[:, 3] * fz[:, 3]) * (r / i)
     # (c): m_eq (-dv/dt) less what drag and rolling resistance took, rotating parts included
     # as in the plant's kinetic energy (ebus_plant.plant.kinetic_energy_j)
-    m_eq = plant.vehicle_mass_kg + (2.0 * plant.wheel_front_inertia_kg_m2 + j_rear) / (r * r)
+    spin = 2.0 * (plant.wheel_front_inertia_kg_m2 + plant.wheel_rear_inertia_kg_m2)
+    m_eq = plant.vehicle_mass_kg + (spin + plant.motor_inertia_kg_m2 * i * i) / (r * r)
+    decel = -np.gradient(np.asarray(run.vx_mps, dtype=float), t)
     rolling = np.sum(rolling_resistance_moments_nm(tuple(fz.T), c.tyre), axis=0) / r
     resist = air_drag_n(v, c.body) + rolling
     trace = np.maximum(m_eq * decel - resist, 0.0) * (r / i)
