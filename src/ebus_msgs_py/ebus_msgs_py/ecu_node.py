@@ -108,9 +108,9 @@ _CAN_CDR_DATA = 4 + _CAN_CDR.size
 def can_cycle_data(raw: bytes) -> bytes:
     """The bus cycle (SocketCAN frames) in a CAN-topic message's CDR bytes: what
     ``deserialize_message(raw, UInt8MultiArray).data`` holds, read without building the
-    message objects (the ECUs subscribe raw: a typed take of this type costs about a third of
-    a hop more). A layout with dimensions or a big-endian message (no node of ours sends one)
-    goes through rclpy's deserialisation."""
+    message objects (the ECUs subscribe raw: typed, a hop of this type took about 1.7x as long,
+    docs/SPEED.md). A layout with dimensions or a big-endian message (no node of ours sends
+    one) goes through rclpy's deserialisation."""
     if len(raw) >= _CAN_CDR_DATA and raw[1] == 1:
         ndim, _, n = _CAN_CDR.unpack_from(raw, 4)
         if ndim == 0 and _CAN_CDR_DATA + n <= len(raw):
