@@ -39,11 +39,14 @@ def test_the_drag_share_is_small_on_high_mu_and_matters_on_ice() -> None:
     assert drag_share("ice") == pytest.approx(0.056, abs=2e-3)
 
 
-#: Stops in which the bus leaves its lane: epsilon, taken from the body-frame speed, then says
-#: nothing about the road. regen_only on ice: the unmodulated rear brakes lock, the slip PID winds
-#: the motor up to +1.8 kN m to free them, the open differential spins the free rear wheel and
-#: the bus yaws off (33 m lateral offset; a finding about that baseline, docs/RESULTS.md).
+#: Stops in which the bus spins: epsilon, taken from the body-frame speed, then says nothing
+#: about the road. regen_only on ice: the unmodulated rear brakes lock, the slip PID winds the
+#: motor up to +1.8 kN m to free them, the open differential spins the free rear wheel and the
+#: bus yaws off (33 m lateral offset; a finding about that baseline, docs/RESULTS.md). A slow
+#: drift is not a spin: friction_only on ice drifts 1.35 m over its 233 m stop (as-built brake
+#: spread, yaw rate below 0.004 rad/s), and its body-frame speed is still the road speed.
 LEAVES_ITS_LANE = {("ice", "regen_only")}
+SPIN_YAW_RATE_RAD_S = 0.05  # assumed: ~3 deg/s; a 1 m drift over 200 m stays below 0.005
 
 
 @pytest.mark.parametrize("surface_name", SURFACES)
@@ -52,7 +55,7 @@ def test_epsilon_is_at_most_one_plus_the_drag_share(surface_name: str) -> None:
     k = surface(surface_name).mu_peak
     for strategy in STRATEGIES:
         m = run_scenario(f"{surface_name}_50_laden", strategy, engine="batch").metrics
-        spun = abs(m["lateral_offset_m"]) > 1.0
+        spun = m["yaw_rate_max_rad_s"] > SPIN_YAW_RATE_RAD_S
         assert spun == ((surface_name, strategy) in LEAVES_ITS_LANE), (strategy, m)
         if spun:
             continue

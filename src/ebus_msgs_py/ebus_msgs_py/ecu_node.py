@@ -11,8 +11,7 @@ too; this base only does ROS around it:
   cycle with de-energised outputs and an empty bus cycle, in realtime it is silent);
   ``wait_for_graph`` / ``expect_recorders`` (the graph runner's start-up);
 - subscriptions to the /io inputs and to the CAN topics of every sender the ECU listens to
-  (from the DBC; raw, the frames read from the CDR bytes by `can_cycle_data`), publishers of
-  the /io outputs and the ECU's CAN topic;
+  (from the DBC), publishers of the /io outputs and the ECU's CAN topic;
 - /diagnostics every 100 cycles: the runtime's counters, rejected inputs, deadline misses,
   jitter.
 
@@ -28,7 +27,6 @@ give the same numbers.
 
 from __future__ import annotations
 
-import struct
 import time
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -36,8 +34,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
-from std_msgs.msg import UInt8MultiArray
 
 from ebus_msgs_py.ecu_runtime import EcuRuntime, parse_frame_faults
 from ebus_msgs_py.io import InputError, can_cycle_message, ns_to_stamp, stamp_to_ns
@@ -48,7 +44,6 @@ from ebus_msgs_py.topics import CYCLE_NS, CYCLE_S, DIAGNOSTICS, Topic, can_topic
 __all__ = [
     "MODES",
     "EcuNode",
-    "can_cycle_data",
     "cycle_of_stamp",
     "declare_run_params",
     "diagnostics_message",
@@ -97,25 +92,6 @@ def diagnostics_message(
     st.values = [KeyValue(key=k, value=f"{v:g}") for k, v in values.items()]
     arr.status = [st]
     return arr
-
-
-# CDR (little endian) of a std_msgs/UInt8MultiArray after the 4-byte encapsulation header:
-# layout.dim's length, layout.data_offset, data's length, then the data bytes
-_CAN_CDR = struct.Struct("<III")
-_CAN_CDR_DATA = 4 + _CAN_CDR.size
-
-
-def can_cycle_data(raw: bytes) -> bytes:
-    """The bus cycle (SocketCAN frames) in a CAN-topic message's CDR bytes: what
-    ``deserialize_message(raw, UInt8MultiArray).data`` holds, read without building the
-    message objects (the ECUs subscribe raw: typed, a hop of this type took about 1.7x as long,
-    docs/SPEED.md). A layout with dimensions or a big-endian message (no node of ours sends
-    one) goes through rclpy's deserialisation."""
-    if len(raw) >= _CAN_CDR_DATA and raw[1] == 1:
-        ndim, _, n = _CAN_CDR.unpack_from(raw, 4)
-        if ndim == 0 and _CAN_CDR_DATA + n <= len(raw):
-            return raw[_CAN_CDR_DATA : _CAN_CDR_DATA + n]
-    return bytes(deserialize_message(raw, UInt8MultiArray).data)
 
 
 def cycle_of_stamp(stamp) -> int:
@@ -188,11 +164,7 @@ class EcuNode(Node):
             )
         for t in self.can_inputs:
             self.create_subscription(
-                t.msg_class,
-                t.relative,
-                lambda raw, name=t.name: self._on_can(name, can_cycle_data(raw)),
-                t.qos_profile,
-                raw=True,
+                t.msg_class, t.relative, lambda m, name=t.name: self._on_can(name, m), t.qos_profile
             )
         if self.mode == "realtime":
             self._last_tick: float | None = None
@@ -231,13 +203,12 @@ class EcuNode(Node):
             self._sim_ns = max(self._sim_ns, stamp_to_ns(msg.header.stamp))
             self._accept(name, msg)
 
-    def _on_can(self, name: str, data: bytes) -> None:
-        """One bus-cycle message of ``name``: its frames (`can_cycle_data`)."""
+    def _on_can(self, name: str, msg) -> None:
         if self.mode == "lockstep":
-            self.gate.put_can(name, data)
+            self.gate.put_can(name, msg)
             self._drain()
         else:
-            self.runtime.receive(data, self._rx_clock_ns())
+            self.runtime.receive(msg.data, self._rx_clock_ns())
 
     def _accept(self, name: str, msg) -> None:
         try:
@@ -266,8 +237,8 @@ class EcuNode(Node):
         while self.gate.ready():
             n, io, can = self.gate.take()
             t_ns = n * CYCLE_NS
-            for _, data in can:
-                self.runtime.receive(data, t_ns)
+            for _, msg in can:
+                self.runtime.receive(msg.data, t_ns)
             for name, msg in io.items():
                 self._accept(name, msg)
             self._run(n, t_ns)
