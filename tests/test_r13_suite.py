@@ -99,6 +99,12 @@ KNOWN_FAILURES: dict[str, set[tuple[str, str]]] = {
 }
 
 
+#: The module's one fixture runs the whole suite (every strategy, ~100 stops on 2 cores): 300 s
+#: and more on this machine since issue 13 (longer ice stops). The timeout guards against hangs;
+#: it measures no speed.
+pytestmark = pytest.mark.timeout(900)
+
+
 @pytest.fixture(scope="module")
 def rows():
     return evaluate_many(list(STRATEGIES), "batch", jobs=2, progress=False)
