@@ -130,6 +130,39 @@ def test_rolling_reference_is_the_mean_of_the_wheels_not_the_fastest() -> None:
     assert offset == pytest.approx(0.0, abs=1e-3)
 
 
+@pytest.mark.parametrize("every", [1, 2, 3])
+def test_reference_speed_integrates_the_real_interval_between_samples(every: int) -> None:
+    """A realtime BCU's timer and the plant's run free: under load the BCU sees only every
+    ``every``-th 10 ms sample (and may tick twice on one). Every wheel braked at 10 % slip, an
+    exact accelerometer at -5 m/s^2 for 1.5 s: the estimate follows the bus within 0.05 m/s
+    whatever the spacing of the samples. Integrating a nominal cycle per sample (and stepping
+    again on a sample seen twice) it drifted up to 0.8, 3.2 and 4.6 m/s off for every = 1, 2, 3:
+    what made realtime stops on wet asphalt 23-37 m against 22 m in a batch run."""
+    from ebus_bcu.app import BcuApp, BcuIoInputs
+
+    app = BcuApp(P)
+    v0, ax, dt = 13.0, -5.0, P.cycle_s
+    p_brake = 4.0e5  # Pa, a braked bus: above braking_pressure_pa
+    roll = 30  # samples rolling at v0 first, unbraked: the estimate starts on the bus's speed
+    for k in range(0, roll + 151, every):
+        if k < roll:
+            v, io = v0, BcuIoInputs((v0 / R,) * 4, (0.0,) * 4, 0.0, 0.0, 0.0, 0.0)
+        else:  # braked from sample `roll` on (roll divides by every spacing)
+            v, a = v0 + ax * (k - roll) * dt, ax if k > roll else 0.0
+            io = BcuIoInputs((0.9 * v / R,) * 4, (p_brake,) * 4, p_brake, a, 0.0, 0.0)
+        t_ns = round(k * dt * 1e9)
+        for _ in range(2 if k % 7 == 0 else 1):  # some samples seen twice: answered once
+            app.cycle(k, t_ns, io, _silent_bus())
+        assert app.state.estimator.v_ref_mps == pytest.approx(v, abs=0.05), (k, every)
+
+
+def _silent_bus():
+    """The BCU's receiver with nothing received (the ABS path needs no CAN input)."""
+    from ebus_msgs_py.canbus import CanReceiver
+
+    return CanReceiver("BCU")
+
+
 def test_learnt_offset_is_bounded() -> None:
     offset = 0.0
     for _ in range(1000):  # a wheel far slower than the prediction, for 10 s

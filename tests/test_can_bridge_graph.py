@@ -2,12 +2,14 @@
 bus like the all-ROS graph (figures within 5 %).
 
 Figures are compared as medians over three runs of each: a realtime run is not reproducible
-(the ECUs' timers run free against the plant's), so single stops scatter. Since the BCU allows
-for its actuation latency they scatter little (16 stops within 14.42-14.47 m); before, about one
-in fifteen fell into a strongly oscillating front-axle cycle and took 15-17 m, and a BCU
-estimator ratchet once gave 21-22 m. A median ignores one such stop in three. Every run must
-stop, regenerate, pass its messages through the bridge without echo conflicts, and stop within
-15 % of the ROS runs' median (room for an overloaded machine; the ratchet was +50 %).
+(the ECUs' timers run free against the plant's, and under load any of them misses ticks), so
+single stops scatter. Since the BCU integrates the real interval between sensor samples
+(`ebus_bcu.stages.estimate.sample_interval_s`) they scatter little (wet asphalt laden: 22.6-23.7 m
+in realtime against 21.9 m in a batch run); before, a BCU that missed 6 % of the plant's samples
+integrated too little deceleration, its reference speed ran 0.8 m/s high and stops took
+23-37 m. A median ignores one odd stop in three. Every run must stop, regenerate, pass its
+messages through the bridge without echo conflicts, and stop within 15 % of the ROS runs'
+median (room for an overloaded machine).
 
 Both runs: realtime mode, one process, plant + BCU + VCU nodes, the MCAP recorder, metrics from
 the recording (what `ebus run` reports). In the bench run the ROS MCU node is replaced by

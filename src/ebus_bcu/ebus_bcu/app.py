@@ -115,15 +115,30 @@ class BcuApp:
         self.state: BcuState = initial_state(params)
         self.last: BcuOutputs | None = None
         self.last_inputs: BcuInputs | None = None
+        self._answer: tuple[BcuIoOutputs, dict[str, dict[str, float]]] | None = None
+        self._answer_t_ns = -1
 
     def cycle(
         self, n: int, t_ns: int, inputs: BcuIoInputs, rx: Any
     ) -> tuple[BcuIoOutputs, dict[str, dict[str, float]]]:
-        """Cycle ``n`` at ``t_ns``; ``rx`` is the BCU's CanReceiver, fed and polled."""
+        """Cycle ``n`` at ``t_ns``; ``rx`` is the BCU's CanReceiver, fed and polled.
+
+        ``t_ns`` is the time stamp of the sensor sample (the simulator's time base). A realtime
+        BCU whose timer ticks twice before the plant's next sample repeats its last answer
+        instead of stepping the law on a sample it has seen (a zero time step); after a missed
+        tick it steps over the real interval (`ebus_bcu.stages.estimate.sample_interval_s`).
+        """
+        if self._answer is not None and t_ns == self._answer_t_ns:
+            return self._answer
         law_in = bcu_inputs(t_ns * 1e-9, inputs, rx)
         self.state, out = step(self.state, law_in, self.params)
         self.last, self.last_inputs = out, law_in
-        return BcuIoOutputs(out.valve_cmd, out.abs_active, out), frame_signals(out, self.params)
+        self._answer = (
+            BcuIoOutputs(out.valve_cmd, out.abs_active, out),
+            frame_signals(out, self.params),
+        )
+        self._answer_t_ns = t_ns
+        return self._answer
 
     def counters(self) -> dict[str, float]:
         """Diagnostic counters of the control law."""

@@ -55,8 +55,10 @@ def reference_speed(
     accel_x_mps2: float,
     braking: bool,
     p: BcuParams,
+    dt_s: float | None = None,
 ) -> float:
-    """Next vehicle reference speed estimate (m/s, >= 0).
+    """Next vehicle reference speed estimate (m/s, >= 0), ``dt_s`` after the last (default the
+    nominal cycle).
 
     Prediction by the accelerometer; correction by the wheels, never faster than
     ``vref_correction_limit_mps2`` beyond the accelerometer (so a jumping or dead sensor can
@@ -79,7 +81,7 @@ def reference_speed(
     release ever more pressure: a stop at a fraction of the adhesion. While any usable wheel is
     faster than the prediction, the estimate is not pulled down either.
     """
-    dt = p.cycle_s
+    dt = p.cycle_s if dt_s is None else dt_s
     v_pred = v_prev_mps + accel_x_mps2 * dt
     speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
     if not speeds:
@@ -112,6 +114,7 @@ def accel_offset_update(
     accel_x_mps2: float,
     braking: bool,
     p: BcuParams,
+    dt_s: float | None = None,
 ) -> float:
     """Next estimate of the accelerometer's offset (m/s^2; + when it reads less deceleration
     than the bus has). ``accel_x_mps2`` is the reading already corrected by ``offset_mps2``.
@@ -128,8 +131,9 @@ def accel_offset_update(
     speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
     if braking or not speeds:
         return offset_mps2
-    err = sum(speeds) / len(speeds) - (v_prev_mps + accel_x_mps2 * p.cycle_s)
-    new = offset_mps2 - p.vref_offset_gain_1_s2 * err * p.cycle_s
+    dt = p.cycle_s if dt_s is None else dt_s
+    err = sum(speeds) / len(speeds) - (v_prev_mps + accel_x_mps2 * dt)
+    new = offset_mps2 - p.vref_offset_gain_1_s2 * err * dt
     limit = p.vref_offset_limit_mps2
     return min(limit, max(-limit, new))
 

@@ -41,6 +41,10 @@ def _f4(v: float = 0.0) -> F4:
     return (v, v, v, v)
 
 
+#: Stamps closer than this to the nominal cycle count as one nominal cycle [s] (float noise).
+SAMPLE_TOLERANCE_S = 1e-6
+
+
 @dataclass(frozen=True)
 class EstimatorState:
     """The estimator's memory between cycles."""
@@ -52,6 +56,7 @@ class EstimatorState:
     omega_prev_rad_s: F4 = field(default_factory=_f4)
     wheel_accel_mps2: F4 = field(default_factory=_f4)  # each wheel's own (filtered) sensor
     sensors: tuple[est.SensorHealth, ...] = (est.SensorHealth(),) * N_WHEELS
+    t_s: float = 0.0  # time stamp of the sample this state was last updated with
 
 
 @dataclass(frozen=True)
@@ -82,11 +87,30 @@ class Estimate:
         return sum(1 << i for i in range(N_WHEELS) if self.excluded[i])
 
 
+def sample_interval_s(state: EstimatorState, t_s: float, p: BcuParams) -> float:
+    """Time between this sample and the one the state was last updated with [s].
+
+    The nominal cycle in lockstep and batch runs (exactly ``cycle_s``, so those runs do not
+    depend on float noise in the stamps); in a realtime run the stamps' own difference: the
+    ECU's timer and the plant's run free, and under load either misses ticks. Integrating the
+    accelerometer over a nominal cycle when 20 ms of the bus's time went by left the reference
+    speed ever higher (6 % of the cycles missed put it 0.8 m/s above the bus on wet asphalt:
+    every slip looked 0.1 too large and the ABS under-braked by a third). The caller does not
+    step the estimator on a sample it has already seen (`ebus_bcu.app.BcuApp.cycle`).
+    """
+    if not state.initialised:
+        return p.cycle_s
+    dt = t_s - state.t_s
+    if dt <= 0.0 or abs(dt - p.cycle_s) < SAMPLE_TOLERANCE_S:
+        return p.cycle_s
+    return dt
+
+
 def estimate(
     state: EstimatorState, inp: BcuInputs, p: BcuParams
 ) -> tuple[EstimatorState, Estimate]:
     """One cycle of estimation (see the module docstring)."""
-    dt = p.cycle_s
+    dt = sample_interval_s(state, inp.t_s, p)
     for name in ("wheel_speed_rad_s", "chamber_pressure_pa"):
         if len(getattr(inp, name)) != N_WHEELS:
             raise ValueError(f"BcuInputs.{name}: expected {N_WHEELS} values (fl, fr, rl, rr)")
@@ -113,9 +137,9 @@ def estimate(
     settled = [abs(accel[i] - ax) < p.vref_free_accel_margin_mps2 for i in range(N_WHEELS)]
     # no brake torque on it either: the wheel rolls at the vehicle's speed
     free = [abs(tb_now[i]) < p.vref_free_wheel_torque_nm and settled[i] for i in range(N_WHEELS)]
-    v_ref = est.reference_speed(state.v_ref_mps, ground, usable, free, settled, ax, braking, p)
+    v_ref = est.reference_speed(state.v_ref_mps, ground, usable, free, settled, ax, braking, p, dt)
     offset = est.accel_offset_update(
-        state.accel_offset_mps2, state.v_ref_mps, ground, usable, ax, braking, p
+        state.accel_offset_mps2, state.v_ref_mps, ground, usable, ax, braking, p, dt
     )
     sensors = tuple(
         est.check_sensor(
@@ -141,7 +165,7 @@ def estimate(
     gains = p.brake_gain_nm_per_pa
     demand = tuple(est.pneumatic_torque_nm(supply, gains[i], p) for i in range(N_WHEELS))
 
-    new_state = EstimatorState(True, v_ref, offset, mass, omega, accel, sensors)
+    new_state = EstimatorState(True, v_ref, offset, mass, omega, accel, sensors, inp.t_s)
     out = Estimate(
         v_ref_mps=v_ref,
         accel_x_mps2=ax,
