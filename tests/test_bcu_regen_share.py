@@ -32,6 +32,7 @@ def estimate(t_dyna=(0.0, 0.0, 0.0, 0.0), slip=0.1) -> Estimate:
         t_steady_nm=(9000.0, 9000.0, 7000.0, 7000.0),
         t_dyna_nm=t_dyna,
         demand_nm=(20000.0,) * 4,
+        pneumatic_nm=(0.0,) * 4,
         foot_valve_pressure_pa=800e3,
         braking=True,
         abs_allowed=True,

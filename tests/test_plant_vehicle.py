@@ -316,6 +316,30 @@ def test_lane_keep_driver_returns_to_the_line(laden: PlantParams) -> None:
     assert abs(s.yaw_rad) < math.radians(0.5)
 
 
+def test_lane_keep_driver_acts_on_what_it_saw_reaction_s_ago(laden: PlantParams) -> None:
+    """The bus jumps 1 m off its line at t = 1 s: the driver's steer stays 0 until
+    ``driver_reaction_s`` later, then equals what a driver without delay does for that sight."""
+    import dataclasses
+
+    assert laden.driver_reaction_s > 0.0
+    drv = Driver({"steering": "lane_keep"})
+    instant = Driver({"steering": "lane_keep"})
+    no_delay = dataclasses.replace(laden, driver_reaction_s=0.0)
+    s0 = initial_state(laden, 50 / 3.6, 0.7)
+    off = s0._replace(y_m=1.0)
+    seen = []
+    for k in range(3000):
+        t = k * DT
+        seen.append((t, drv.command(t, s0 if t < 1.0 else off, laden).steer_rad))
+    late = instant.command(1.0, off, no_delay).steer_rad
+    assert late < -0.01  # a real correction (to the right)
+    for t, steer in seen:
+        if t < 1.0 + laden.driver_reaction_s - 1e-9:
+            assert steer == 0.0, t
+        else:
+            assert steer == pytest.approx(late), t
+
+
 def test_driver_pedal_ramp_and_bad_specs(laden: PlantParams) -> None:
     drv = Driver({"brake_at_s": 0.5, "pedal": 0.8, "pedal_rise_s": 0.2, "steering": "none"})
     s = initial_state(laden, 10.0, 0.7)

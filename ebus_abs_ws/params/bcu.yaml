@@ -87,7 +87,10 @@ bcu:
     pid_kd_nm_s: 0.0                        # assumed: no derivative (noisy slip rate)
     # --- proposed_plus
     bias_adapt_tau_s: 0.3                   # assumed: learns the T_steady error in ~0.3 s
-    gma_rate_nm_per_s: 10000.0              # assumed: yaw-moment build-up delay, ~2.4 bar/s of front left/right difference (split mu 50 km/h: yaw 0.10 rad/s, z 0.48; uniform roads unchanged)
+    gma_rate_nm_per_s: 7000.0               # assumed: yaw-moment build-up, the front left/right difference grows ~2.5 bar/s (split mu 50 km/h laden: 43 deg of steering in the first 2 s)
+    gma_initial_nm: 0.0                     # assumed: the high wheel starts from the low wheel's torque
+    gma_max_nm: 10000.0                     # assumed: ~3.6 bar front left/right at most, a 21 kN m yaw moment a driver holds within 120 deg (12 kN m: 250-370 deg, the braked dry front tyre has no side force left)
+    rear_split_max_nm: 1000.0               # assumed: modified individual regulation, ~0.3 bar of rear left/right difference (the rear axle cannot be steered against)
     # --- fail-safe
     mcu_recovery_s: 1.0                     # assumed: 100 valid MCU_Status frames before regen returns
     # --- ABS warning signal (UN R13 Annex 13 para 4.1, docs/R13.md; ebus_bcu/stages/warning.py)

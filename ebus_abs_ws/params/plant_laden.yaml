@@ -83,12 +83,15 @@ plant:
       max_charge_current_a: 300.0          # assumed: ~0.55 C
       max_discharge_current_a: 550.0       # assumed: ~1 C
     driver:
-      steer_rate_max_rad_s: 0.3            # assumed: ~360 deg/s at the hand wheel, ratio ~20
+      # the lane_keep driver (ebus_plant/driver.py, docs/MODELS.md "Driver"); every value assumed
+      steer_rate_max_rad_s: 0.3            # assumed: 344 deg/s at the hand wheel (ratio 20): a brisk correction, not a reflex
       steer_max_rad: 0.6                   # assumed: road-wheel lock angle
-      preview_time_s: 1.0                  # assumed: typical preview-driver value
-      preview_min_m: 5.0                   # assumed
-      lateral_gain: 1.0                    # assumed
-      yaw_rate_gain_s: 0.1                 # assumed
+      steering_ratio: 20.0                 # assumed: hand wheel / road wheel of a city bus (power steering, ~5 turns lock to lock)
+      preview_time_s: 1.0                  # assumed: mid of the 0.5-2 s preview times reported for drivers' path following
+      preview_min_m: 5.0                   # assumed: ~ the wheelbase, at walking pace
+      lateral_gain: 1.0                    # assumed: 1 = the pure-pursuit angle itself (geometric, no tuning)
+      yaw_rate_gain_s: 0.1                 # assumed: light yaw damping
+      reaction_s: 0.2                      # assumed: an alert driver already steering (0.15-0.3 s); a surprised one takes longer
     # errors on the BCU's I/O lines: realistic by default; all 0 gives ideal sensors (as the
     # paper simulates). Drawn once per 10 ms cycle from noise_seed: runs stay bit-reproducible.
     sensor:

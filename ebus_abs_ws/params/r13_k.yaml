@@ -8,7 +8,7 @@
 entries:
 - load: laden
   surface: dry_asphalt
-  digest: a7aa155e4f763198aa6ad9cab623ebafbea3e662887c771f3554fbdea46ca3a1
+  digest: 269f33f0e0ff4cc16fb3f6264d56828174ff1bd3be55eab36d9a7fbdeb6d4190
   k_f: 0.812
   k_r: 0.84
   z_m_f: 0.3568600211112369
@@ -20,7 +20,7 @@ entries:
   mu_peak: 0.8500000397278161
 - load: laden
   surface: wet_asphalt
-  digest: 4d8b26167dec8349ad2bd8b44b8110c4e5ca791f3834dd775e41d1de1b8043bb
+  digest: 850b4b15eee5ad1cc081e5be1f71ff49b5c107316c109de3a3f8a70013beb44e
   k_f: 0.521
   k_r: 0.546
   z_m_f: 0.21958772386467765
@@ -32,7 +32,7 @@ entries:
   mu_peak: 0.5500001106197727
 - load: laden
   surface: dry_concrete
-  digest: 5c750176bc93672ad1cb25bab3ee96492d5870d4fd90269dcf2b38cb02f14696
+  digest: 0b273d989e85f05e7fe742739f49b8c5ca87c520c09cef93e61fb5d7cebb11c2
   k_f: 0.763
   k_r: 0.792
   z_m_f: 0.33299047710443136
@@ -44,7 +44,7 @@ entries:
   mu_peak: 0.8000000382435124
 - load: laden
   surface: dry_cobblestone
-  digest: 7832597b878cf8bc733cb38889934ad3fbfc8cca032b97ed97f59edef0cef347
+  digest: 996ab45ef5dfc3b21bbe6b59f1ea6c76a031e9e39eab0c93b2305a82abf41d35
   k_f: 0.695
   k_r: 0.724
   z_m_f: 0.2999141558783155
@@ -56,7 +56,7 @@ entries:
   mu_peak: 0.7300005624891251
 - load: laden
   surface: wet_cobblestone
-  digest: 3e96677c2648d464815a3044d4f05b3938c24af463d01416214e9b2e507f475b
+  digest: 619747733483f458d13530883a3bcd9bfe3e9a9c3f769ea56af8670eb1fb57c9
   k_f: 0.259
   k_r: 0.278
   z_m_f: 0.10884530213890906
@@ -68,7 +68,7 @@ entries:
   mu_peak: 0.27999991245839345
 - load: laden
   surface: snow
-  digest: f1b25d1bbf77408cdaff0fcdc3e466f723648b7f32523b29807bc81ebe3d7b9c
+  digest: 9c2bf369a6ec705573e73d3081b5c42f4ed190db2b8396cfc04ebb529c6f555a
   k_f: 0.152
   k_r: 0.167
   z_m_f: 0.0668254194319804
@@ -80,7 +80,7 @@ entries:
   mu_peak: 0.16999957445914982
 - load: laden
   surface: ice
-  digest: a748ec7d3751ead2a8be89767463dcebef9145b88fa32119186686ba6a95ef61
+  digest: 19799179489489abacee5bebf15cbd8c3c8d20b4662841bf2c96f5396155c18e
   k_f: 0.036
   k_r: 0.049
   z_m_f: 0.022795868683351966
@@ -92,7 +92,7 @@ entries:
   mu_peak: 0.05
 - load: unladen
   surface: dry_asphalt
-  digest: e63bdfce490255f89bdac84af4a3cd09919fcf0d07c2ef2741053e0b55e06e1d
+  digest: 5ee1f19f0640d5717306534c2257dc728e8d8eaf5b46875fd986de0d2a9489d4
   k_f: 0.801
   k_r: 0.837
   z_m_f: 0.3333302996364451
@@ -104,7 +104,7 @@ entries:
   mu_peak: 0.8500000397278161
 - load: unladen
   surface: wet_asphalt
-  digest: bb69b659029da3759e0e6a24a12d29651bf24dc11fee6ae7f4745dde705ca469
+  digest: 21094bc181db130eacb9b822bc85608a8c2aadf3c1ee364c6b76420b4bb61fb6
   k_f: 0.514
   k_r: 0.543
   z_m_f: 0.2064377728016121
@@ -116,7 +116,7 @@ entries:
   mu_peak: 0.5500001106197727
 - load: unladen
   surface: dry_concrete
-  digest: 03d3be7a7cb3d113d990d70a34501befc1f706ed519a34b31621c0523c0911cb
+  digest: 101dc1674114077e79238e75a12dbe6f7a5b8a4fc493973c6cf974f0e9ea4f73
   k_f: 0.754
   k_r: 0.788
   z_m_f: 0.3114788749220766
@@ -128,7 +128,7 @@ entries:
   mu_peak: 0.8000000382435124
 - load: unladen
   surface: dry_cobblestone
-  digest: fcbd343174aab33a9250a2439c445b616869cd244b47808480cd4b4ebbf15257
+  digest: ed61551a47e351a6ae2af760835c550d8f6ed3c470680c64c09c89ccd742ffbb
   k_f: 0.687
   k_r: 0.722
   z_m_f: 0.281080261583288
@@ -140,7 +140,7 @@ entries:
   mu_peak: 0.7300005624891251
 - load: unladen
   surface: wet_cobblestone
-  digest: 73254ea4d2b231033d53342e0b860987483a4786ced3f5fbffdaa58dfec042cb
+  digest: e94b5258cfb4c0792ca7f43bb1a251260ec8f191c5d4886e63a90d2347fa57d1
   k_f: 0.256
   k_r: 0.277
   z_m_f: 0.1030281744013385
@@ -152,7 +152,7 @@ entries:
   mu_peak: 0.27999991245839345
 - load: unladen
   surface: snow
-  digest: eaf99f7efaea1b2839bde3ff8b3ce8f1ac95a5af6bda7a6836e7db047c8c524d
+  digest: 4a6b51fface654aa40fc08ff3d5274686684474d3c691fda746f86c6d031483e
   k_f: 0.15
   k_r: 0.169
   z_m_f: 0.06368796932161205
@@ -164,7 +164,7 @@ entries:
   mu_peak: 0.16999957445914982
 - load: unladen
   surface: ice
-  digest: 6bad32792ae9fb49370bf6a8a53ed9a125a19c119f9419a2e3e06a31bdf89ca7
+  digest: e9ca8b1677c564374d3569600c1212bbd280847a562f9f899d0cad9a47362122
   k_f: 0.036
   k_r: 0.05
   z_m_f: 0.022320878499078482

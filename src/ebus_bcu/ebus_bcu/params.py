@@ -201,12 +201,28 @@ class BcuParams:
     bias_adapt_tau_s: float = _p(
         "time constant of the adaptive de-bias of T_steady (0 = off)", 0.0, 10.0
     )
-    # --- yaw-moment build-up delay on the front axle (proposed, proposed_plus)
+    # --- left/right regulation of the axles (every ABS strategy; strategies/axle.py)
     gma_rate_nm_per_s: float = _p(
         "rate at which the front left/right brake torque difference may grow once a front "
-        "wheel is in ABS (0 = off)",
+        "wheel is in ABS (yaw-moment build-up; 0 = off)",
         0.0,
         1e6,
+    )
+    gma_initial_nm: float = _p(
+        "front left/right brake torque difference allowed at a front wheel's first ABS cycle",
+        0.0,
+        1e5,
+    )
+    gma_max_nm: float = _p(
+        "largest front left/right brake torque difference the yaw-moment build-up allows",
+        0.0,
+        1e6,
+    )
+    rear_split_max_nm: float = _p(
+        "largest rear left/right brake torque difference while a rear wheel is in ABS "
+        "(modified individual regulation; 0 = select-low)",
+        0.0,
+        1e5,
     )
     # --- fail-safe
     mcu_recovery_s: float = _p(

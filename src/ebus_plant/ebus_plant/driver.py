@@ -4,17 +4,28 @@ The scenario ``driver`` mapping: brake_at_s, pedal (0..1), pedal_rise_s, steerin
 lane_keep). The pedal is 0 before brake_at_s, rises linearly to ``pedal`` over pedal_rise_s
 (a step if 0), and stays there.
 
-lane_keep: a preview (pure-pursuit) driver. The lateral offset of the point the bus will reach
-after the preview distance L_p = max(v * T_p, L_min), e = y + L_p * sin(psi) (road frame, target
-line y = 0, heading 0), asks for the road-wheel angle delta = -k_lat * atan(2 L e / L_p^2)
-(the pure-pursuit steer for that offset), damped by -k_r * yaw_rate. The steering system in the
-plant limits the angle (driver.steer_max_rad) and its rate (driver.steer_rate_max_rad_s), so
-the driver cannot steer faster than a person turning the wheel.
+lane_keep: a preview (pure-pursuit) driver with a reaction delay, parameters ``driver.*`` of
+the plant (every value assumed, see the parameter files):
+
+- what the driver sees: the lateral offset of the point the bus will reach after the preview
+  distance L_p = max(v T_p, L_min), e = y + L_p sin(psi) (road frame, target line y = 0,
+  heading 0), and the yaw rate r;
+- what the driver does, ``reaction_s`` later: the road-wheel angle
+  delta = -k_lat atan(2 L e / L_p^2) - k_r r, the pure-pursuit angle for that offset (k_lat 1:
+  the geometric angle itself) damped by the yaw rate;
+- the steering system limits the road-wheel angle (``steer_max_rad``) and its rate
+  (``steer_rate_max_rad_s``, in the plant's steering model), so the driver cannot turn the
+  wheel faster than a person does; the hand-wheel angle is ``steering_ratio`` times the
+  road-wheel angle (what UN R13 Annex 13 5.3.7 limits).
+
+The delay makes the driver a stateful object: it remembers what it saw (one entry per plant
+step, kept for ``reaction_s``). A run makes its own Driver.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
@@ -53,7 +64,7 @@ def _num(spec: Mapping[str, Any], key: str, lo: float, hi: float) -> float:
 
 
 class Driver:
-    """Driver(spec) -> command(t_s, state, params). Stateless: the same call gives the same answer."""
+    """Driver(spec) -> command(t_s, state, params), called in time order (module docstring)."""
 
     def __init__(self, spec: Mapping[str, Any]) -> None:
         if not isinstance(spec, Mapping):
@@ -71,6 +82,7 @@ class Driver:
                 f"driver.steering must be one of {list(STEERING_MODES)}, got {self.steering!r}"
             )
         self.lane_keep = self.steering == "lane_keep"
+        self._seen: deque[tuple[float, float, float, float]] = deque()  # (t, e, L_p, yaw rate)
 
     def pedal_at(self, t_s: float) -> float:
         if t_s < self.brake_at_s:
@@ -81,7 +93,8 @@ class Driver:
         return self.pedal * (frac if frac < 1.0 else 1.0)
 
     def command(self, t_s: float, state: PlantState, params: PlantParams) -> DriverCommand:
-        """Pedal travel and road-wheel steer demand now (called every plant step: no min/max)."""
+        """Pedal travel and road-wheel steer demand now (called every plant step, in time
+        order: no min/max on the hot path)."""
         pedal = self.pedal_at(t_s)
         if not self.lane_keep:
             return DriverCommand(pedal, 0.0)
@@ -89,9 +102,16 @@ class Driver:
         if lp < params.driver_preview_min_m:
             lp = params.driver_preview_min_m
         e = state.y_m + lp * math.sin(state.yaw_rad)
+        seen = self._seen
+        seen.append((t_s, e, lp, state.yaw_rate_rad_s))
+        # act on the latest sight at least reaction_s old (the oldest one until there is one)
+        due = t_s - params.driver_reaction_s + 1e-12
+        while len(seen) > 1 and seen[1][0] <= due:
+            seen.popleft()
+        _, e, lp, yaw_rate = seen[0]
         delta = -params.driver_lateral_gain * math.atan(
             2.0 * params.vehicle_wheelbase_m * e / (lp * lp)
         )
-        delta -= params.driver_yaw_rate_gain_s * state.yaw_rate_rad_s
+        delta -= params.driver_yaw_rate_gain_s * yaw_rate
         smax = params.driver_steer_max_rad
         return DriverCommand(pedal, smax if delta > smax else (-smax if delta < -smax else delta))

@@ -187,6 +187,15 @@ class PlantParams:
         0.0, 10.0, "lane_keep gain on the pure-pursuit angle", unit="1", lo_ok=True
     )
     driver_yaw_rate_gain_s: float = _p(0.0, 5.0, "lane_keep yaw-rate damping", lo_ok=True)
+    driver_reaction_s: float = _p(
+        0.0,
+        1.0,
+        "lane_keep reaction delay: the driver acts on what was seen that long ago",
+        lo_ok=True,
+    )
+    driver_steering_ratio: float = _p(
+        1.0, 50.0, "steering-wheel angle / road-wheel angle (what UN R13 5.3.7 limits)", unit="1"
+    )
     # --- sensor errors on the BCU's I/O lines (realistic by default; 0: ideal, as the paper simulates)
     sensor_wheel_speed_noise_rad_s: float = _p(
         0.0, 10.0, "wheel-speed sensor noise, standard deviation per sample", lo_ok=True

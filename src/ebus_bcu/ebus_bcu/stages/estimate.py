@@ -77,6 +77,7 @@ class Estimate:
     t_steady_nm: F4  # phase-plane T_steady per wheel (unfiltered)
     t_dyna_nm: F4  # phase-plane T_dyna per wheel
     demand_nm: F4  # driver's brake torque per wheel: the foot-valve pressure's
+    pneumatic_nm: F4  # pneumatic brake torque per wheel now, from the chamber pressure sensors
     foot_valve_pressure_pa: float
     braking: bool  # foot-valve pressure above braking_pressure_pa
     abs_allowed: bool  # braking and v_ref above abs_min_speed_mps
@@ -132,7 +133,8 @@ def estimate(
         for i in range(N_WHEELS)
     )
     usable = [not h.excluded for h in state.sensors]
-    tb_now = brake_torque_now_nm(inp, p)
+    pneu_now = pneumatic_now_nm(inp, p)
+    tb_now = brake_torque_now_nm(inp, p, pneu_now)
     # a wheel accelerating like the body runs at a steady slip (not spinning up, not dropping)
     settled = [abs(accel[i] - ax) < p.vref_free_accel_margin_mps2 for i in range(N_WHEELS)]
     # no brake torque on it either: the wheel rolls at the vehicle's speed
@@ -177,6 +179,7 @@ def estimate(
         t_steady_nm=t_st,
         t_dyna_nm=t_dy,
         demand_nm=demand,
+        pneumatic_nm=pneu_now,
         foot_valve_pressure_pa=supply,
         braking=braking,
         abs_allowed=braking and v_ref > p.abs_min_speed_mps,
@@ -184,13 +187,20 @@ def estimate(
     return new_state, out
 
 
-def brake_torque_now_nm(inp: BcuInputs, p: BcuParams) -> list[float]:
+def pneumatic_now_nm(inp: BcuInputs, p: BcuParams) -> F4:
+    """Pneumatic brake torque on each wheel now, from the pressure sensors."""
+    gains = p.brake_gain_nm_per_pa
+    a, b, c, d = (
+        est.pneumatic_torque_nm(inp.chamber_pressure_pa[i], gains[i], p) for i in range(N_WHEELS)
+    )
+    return (a, b, c, d)
+
+
+def brake_torque_now_nm(inp: BcuInputs, p: BcuParams, pneu_now: F4 | None = None) -> list[float]:
     """Brake torque on each wheel now: pneumatic from the pressure sensors + the motor's
     reported share on the rear (0 without a valid MCU status)."""
-    gains = p.brake_gain_nm_per_pa
-    pneu_now = [
-        est.pneumatic_torque_nm(inp.chamber_pressure_pa[i], gains[i], p) for i in range(N_WHEELS)
-    ]
+    if pneu_now is None:
+        pneu_now = pneumatic_now_nm(inp, p)
     motor_wheel_now = rear_wheel_torque_nm(inp.mcu_actual_torque_nm, p) if inp.mcu_valid else 0.0
     return [pneu_now[i] + (motor_wheel_now if i in REAR else 0.0) for i in range(N_WHEELS)]
 

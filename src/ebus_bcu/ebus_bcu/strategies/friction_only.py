@@ -1,6 +1,8 @@
 """``friction_only`` (commercial practice, and the fail-safe of every other strategy).
 
-Rule-based pneumatic ABS on all wheels (rule_based.py). Series regen blending outside ABS,
+Rule-based pneumatic ABS on all wheels (rule_based.py), with the left/right regulation of
+every ABS strategy (axle.py: yaw-moment build-up on the front, modified individual regulation
+on the rear, acting on the measured chamber pressures). Series regen blending outside ABS,
 ramped out when a rear wheel's slip passes ``regen_pre_abs_slip``; zero regen request the moment
 any wheel is in ABS, and no regen again until the pedal is released.
 """
@@ -10,7 +12,9 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+from ebus_bcu.strategies.axle import cap_rule_based, gma_allowance_nm, rear_allowance_nm
 from ebus_bcu.strategies.base import (
+    FRONT,
     N_WHEELS,
     REAR,
     REQUEST_NONE,
@@ -55,11 +59,14 @@ class FrictionOnly:
             motor = series_blend_ramp_nm(motor, est, sup, inputs, p)
         motor = clip(motor, sup.shaft_min_nm, 0.0)
         share = rear_wheel_torque_nm(motor, p)
-        target = tuple(
+        target: list[float | None] = [
             est.demand_nm[i] - (share if i in REAR else 0.0) if direct[i] is None else None
             for i in range(N_WHEELS)
-        )
+        ]
+        gma, gma_s = gma_allowance_nm(memory, memory.abs_active, p)
+        cap_rule_based(FRONT, gma, est.pneumatic_nm, est.demand_nm, target, direct)
+        rear = rear_allowance_nm(memory.abs_active, p)
+        cap_rule_based(REAR, rear, est.pneumatic_nm, est.demand_nm, target, direct)
         mode = REQUEST_REGEN_BLEND if motor < 0.0 else REQUEST_NONE
-        return replace(memory, regen_inhibit=regen_inhibit), Command(
-            target, tuple(direct), motor, mode
-        )
+        memory = replace(memory, regen_inhibit=regen_inhibit, gma_s=gma_s)
+        return memory, Command(tuple(target), tuple(direct), motor, mode)

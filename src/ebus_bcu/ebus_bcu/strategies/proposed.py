@@ -4,7 +4,8 @@ Rear: the motor delivers the common part of the two rear T_dyna within the MCU's
 the VCU's regen allowance (the shaft limits of the supervision); the pneumatic brake tracks
 T_steady plus the rear wheels' difference from the common part plus whatever the motor could
 not deliver. Outside rear ABS the motor does series regen blending. Front: pneumatic only,
-target T_opt, with a yaw-moment build-up delay (GMA) between the two front wheels.
+target T_opt. Left/right on each axle (axle.py): yaw-moment build-up on the front, modified
+individual regulation on the rear (the targets T_opt; the motor's common part is within both).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+from ebus_bcu.strategies.axle import gma_allowance_nm, limit_pair, rear_allowance_nm
 from ebus_bcu.strategies.base import (
     FRONT,
     N_WHEELS,
@@ -38,21 +40,11 @@ if TYPE_CHECKING:
 def front_targets_nm(
     est: Estimate, memory: ControlMemory, p: BcuParams
 ) -> tuple[float, float, float]:
-    """(fl, fr) pneumatic targets and the new GMA time.
-
-    Yaw-moment build-up delay (GMA) on the steered axle: once a front wheel is in ABS, the other
-    front wheel's torque may exceed it by a difference that grows at ``gma_rate_nm_per_s``, so a
-    split-mu yaw moment builds slowly enough for the driver.
-    """
-    target = [phase_plane_target_nm(i, est, memory) for i in FRONT]
-    gma_s = memory.gma_s
-    if p.gma_rate_nm_per_s > 0.0 and (memory.abs_active[0] or memory.abs_active[1]):
-        gma_s += p.cycle_s
-        low = min(target[0], target[1])
-        target = [min(t, low + p.gma_rate_nm_per_s * gma_s) for t in target]
-    else:
-        gma_s = 0.0
-    return target[0], target[1], gma_s
+    """(fl, fr) pneumatic targets and the new GMA time: T_opt of each front wheel, the higher
+    within the yaw-moment build-up allowance of the lower (axle.py)."""
+    allowance, gma_s = gma_allowance_nm(memory, memory.abs_active, p)
+    fl, fr = limit_pair(*(phase_plane_target_nm(i, est, memory) for i in FRONT), allowance)
+    return fl, fr, gma_s
 
 
 class Proposed:
@@ -92,6 +84,10 @@ class Proposed:
             motor = clip(motor, sup.shaft_min_nm, 0.0)
             mode = REQUEST_REGEN_BLEND if motor < 0.0 else REQUEST_NONE
         delivered = rear_wheel_torque_nm(motor, p)
-        rl, rr = (phase_plane_target_nm(i, est, memory) - delivered for i in REAR)
+        t_rl, t_rr = limit_pair(
+            *(phase_plane_target_nm(i, est, memory) for i in REAR),
+            rear_allowance_nm(memory.abs_active, p),
+        )
+        rl, rr = t_rl - delivered, t_rr - delivered
         command = Command((fl, fr, rl, rr), (None,) * N_WHEELS, motor, mode)
         return replace(memory, gma_s=gma_s), command

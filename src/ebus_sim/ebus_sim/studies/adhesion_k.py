@@ -80,8 +80,9 @@ MAX_RUN_S = 300.0  # assumed: a run that has not slowed to 20 km/h by then is no
 TABLE_NAME = "r13_k.yaml"
 SHIPPED_LOADS = ("laden", "unladen")
 # Parameter groups k does not depend on: the procedure reads ground truth, never a sensor, so the
-# sensor errors (noise, its seed, offsets: what the z_AL runs vary) leave a table entry valid.
-DIGEST_EXCLUDED_GROUPS = ("sensor",)
+# sensor errors (noise, its seed, offsets: what the z_AL runs vary) leave a table entry valid;
+# and it brakes in a straight line without steering, so the lane-keeping driver does too.
+DIGEST_EXCLUDED_GROUPS = ("sensor", "driver")
 
 
 @dataclass(frozen=True)
