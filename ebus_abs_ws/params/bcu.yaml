@@ -32,7 +32,7 @@ bcu:
     vref_down_gain_1_s: 0.1                 # assumed: only slow drift correction while braking
     vref_max_braked_slip: 0.3               # assumed: all four wheels beyond 30 % slip under ABS is implausible: v_ref is high
     vref_correction_limit_mps2: 3.0         # assumed: the wheels may move v_ref by at most 0.3 g beyond the accelerometer
-    vref_free_wheel_torque_nm: 300.0        # assumed: ~1 % of a full brake; such a wheel rolls with < 0.5 % slip
+    vref_free_wheel_torque_nm: 50.0         # assumed: a released brake, within the pressure sensor's noise of the push-out pressure. 300 N m (1 % of a full brake) let wheels at 13 % slip on ice count as free: the BCU's torque belief near the push-out pressure is off by more than ice's whole adhesion (~600 N m), v_ref ratcheted 70 % low (ice 80 unladen: 4.8 s locked)
     vref_free_accel_margin_mps2: 1.5        # assumed: a spinning-up or overshooting wheel accelerates far faster than the body
     vref_free_gain_1_s: 20.0                # assumed: free-rolling wheels are the truth: follow them within ~50 ms
     vref_offset_gain_1_s2: 100.0            # assumed: with the 20 /s speed gain a double pole at 10 /s: an offset is learnt within ~0.5 s of rolling

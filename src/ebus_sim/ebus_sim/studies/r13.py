@@ -23,7 +23,7 @@ are the regulation's, the test surfaces and speeds ours (docs/R13.md says more):
 - 5.3.5 the laden bus on split adhesion: z_MALS >= 0.75 (4 k_L + k_H) / 5 and >= k_L
   (Appendix 3), k_L and k_H the surfaces' k_M (Appendix 2);
 - 5.3.7 steering correction on split adhesion within 120 deg in the first 2 s and 240 deg in
-  all (road-wheel angle * STEERING_RATIO), and no tyre crossing the line between the surfaces
+  all (road-wheel angle times the plant's ``driver.steering_ratio``), and no tyre crossing the line between the surfaces
   (the bus starts with its centre line on it).
 "Lock" is ground truth (the plant's slip above 0.95); para 5.3.6 allows brief periods of lock
 and lock below 15 km/h: we allow at most BRIEF_LOCK_S in total per run above 15 km/h (our
@@ -53,7 +53,6 @@ LOCK_MIN_SPEED_KMH = 15.0  # lock counted above 15 km/h (metrics.MetricParams)
 RISE_S = 1.0  # assumed: R13 asks for a rise "within a reasonable time"
 RISE_SHARE = 0.75  # assumed: "the appropriate high value": 75 % of g k_H (as epsilon >= 0.75)
 LANE_HALF_WIDTH_M = 1.75  # assumed: 3.5 m lane
-STEERING_RATIO = 20.0  # assumed: steering-wheel angle / road-wheel angle of a city bus
 STEER_FIRST_S = 2.0  # para 5.3.7: the first 2 s
 STEER_FIRST_DEG = 120.0  # para 5.3.7
 STEER_TOTAL_DEG = 240.0  # para 5.3.7
@@ -221,9 +220,12 @@ def axle_offsets_m(s: Any, load: str) -> tuple[np.ndarray, np.ndarray]:
 def steering_row(runs: Runs, name: str) -> Row:
     """Para 5.3.7: steering correction within 120 deg in the first 2 s and 240 deg in all, and
     no tyre crossing the line between the two surfaces."""
+    from ebus_sim.studies.adhesion_k import shipped_plant
+
     o = runs.get(name)
     s = o.series
-    steer_deg = np.degrees(np.abs(s.steer_rad)) * STEERING_RATIO
+    ratio = shipped_plant(o.scenario.vehicle.load).driver_steering_ratio
+    steer_deg = np.degrees(np.abs(s.steer_rad)) * ratio
     onset = s.t_s[int(np.argmax(s.pedal > 0))]
     first = float(steer_deg[s.t_s <= onset + STEER_FIRST_S].max(initial=0.0))
     total = float(steer_deg.max(initial=0.0))
