@@ -74,9 +74,12 @@ class Proposed:
         adapt = self.adapt_bias and p.bias_adapt_tau_s > 0.0
         memory = phase_plane_wheels(range(N_WHEELS), est, memory, adapt, p)
         fl, fr, gma_s = front_targets_nm(est, memory, p)
-        rear_abs = [i for i in REAR if memory.abs_active[i]]
-        if rear_abs:
-            common = self.rear_motor_wheel_nm(rear_abs, est, sup, memory, p)
+        if any(memory.abs_active[i] for i in REAR):
+            # the motor acts on the axle: its common part is the mean of both rear wheels',
+            # in ABS or not (the axle is regulated as one, axle.py). With the wheels in ABS
+            # alone, on split adhesion the ice wheel's T_dyna drove both wheels at +-2 kN m,
+            # the ice wheel's speed jumped, its sensor was judged implausible and it locked.
+            common = self.rear_motor_wheel_nm(list(REAR), est, sup, memory, p)
             motor = clip(shaft_torque_nm(common, p), sup.shaft_min_nm, sup.shaft_max_nm)
             mode = REQUEST_ABS
         else:

@@ -118,6 +118,8 @@ Definitions (all times from the recording's simulated clock; thresholds in `Metr
   braking, ABS or not): a wheel far past the peak, short of a lock.
 - wheel_lock_s (and _per_wheel): time with any wheel locked while v_x > 15 km/h; locked:
   truth slip > 1 - ``lock_ratio`` (omega r < 0.05 v_x with the plant's own radius).
+  wheel_lock_longest_s: the longest single period one wheel stayed locked above 15 km/h
+  (what UN R13's "brief periods of wheel locking" is judged on, docs/R13.md).
 - yaw_rate_max_rad_s, lateral_offset_m (max |y|, start at y = 0), steering_max_deg: maxima of the
   absolute values after brake onset.
 - air_used_nl: air the brake chambers drew from the service reservoir over the run, normal
@@ -211,6 +213,17 @@ def _duration(mask: np.ndarray, t: np.ndarray) -> float:
     """Time during which ``mask`` holds: each sample counts until the next one."""
     dt = np.diff(t, append=t[-1] + (t[-1] - t[-2]))
     return float(np.sum(dt[mask]))
+
+
+def _longest_period(mask: np.ndarray, t: np.ndarray) -> float:
+    """The longest unbroken stretch during which ``mask`` holds (samples counted as in
+    `_duration`), 0 when it never does."""
+    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2]))
+    best = run = 0.0
+    for on, d in zip(mask, dt, strict=True):
+        run = run + d if on else 0.0
+        best = max(best, run)
+    return float(best)
 
 
 def _as_wheels(v: float | np.ndarray, n: int) -> np.ndarray:
@@ -654,6 +667,7 @@ def _wheel_lock(run: RunSeries, b: _Basis, p: MetricParams, out: dict[str, Any])
     locked = (np.asarray(run.slip, dtype=float) > 1.0 - p.lock_ratio) & fast[:, None]
     out["wheel_lock_s"] = _duration(locked.any(axis=1), b.t)
     out["wheel_lock_s_per_wheel"] = _per_wheel(locked, b.t)
+    out["wheel_lock_longest_s"] = max(_longest_period(locked[:, i], b.t) for i in range(4))
 
 
 def _stability(run: RunSeries, b: _Basis, out: dict[str, Any]) -> None:

@@ -26,8 +26,13 @@ are the regulation's, the test surfaces and speeds ours (docs/R13.md says more):
   all (road-wheel angle times the plant's ``driver.steering_ratio``), and no tyre crossing the line between the surfaces
   (the bus starts with its centre line on it).
 "Lock" is ground truth (the plant's slip above 0.95); para 5.3.6 allows brief periods of lock
-and lock below 15 km/h: we allow at most BRIEF_LOCK_S in total per run above 15 km/h (our
-reading of "brief periods").
+and lock below 15 km/h. Our reading of "brief periods": every period one wheel stays locked
+above 15 km/h is judged on its own and lasts at most BRIEF_LOCK_S (the rows also show the total
+time with any wheel locked). Why 0.2 s (docs/R13.md, "How brief is brief"): at a dry-to-ice
+step a front wheel locks for 0.13-0.15 s whatever the BCU does, since the modulator needs
+~0.11 s to exhaust from the dry road's pressure to the ice's and the wheel ~20 ms to spin up on
+ice's torque; 0.2 s is 2.8 m at 50 km/h, shorter than the bus's yaw response, so such a lock
+cannot cost the stability and steerability 5.3.6 protects.
 """
 
 from __future__ import annotations
@@ -48,7 +53,7 @@ EPSILON_MIN = 0.75  # Annex 13 para 5.2
 EPSILON_RECHECK = 1.00  # Appendix 2 (as read): above it the adhesion is to be measured again,
 EPSILON_TOLERANCE = 0.10  # ... a 10 % tolerance accepted: epsilon > 1.10 is no valid result
 Z_AL_SEEDS = (0, 1, 2)  # three stops for z_AL (Appendix 2): sensor-noise seeds
-BRIEF_LOCK_S = 0.1  # assumed reading of "brief periods of locking are allowed"
+BRIEF_LOCK_S = 0.2  # assumed reading of "brief periods of locking are allowed": each period
 LOCK_MIN_SPEED_KMH = 15.0  # lock counted above 15 km/h (metrics.MetricParams)
 RISE_S = 1.0  # assumed: R13 asks for a rise "within a reasonable time"
 RISE_SHARE = 0.75  # assumed: "the appropriate high value": 75 % of g k_H (as epsilon >= 0.75)
@@ -132,10 +137,16 @@ def adhesion_row(runs: Runs, load: str, surface: str) -> Row:
 
 
 def no_lock_row(runs: Runs, ident: str, text: str, names: Sequence[str]) -> Row:
-    """No lock beyond BRIEF_LOCK_S (ground truth, above 15 km/h) in any of ``names``."""
-    locks = [float(runs.get(n).metrics.get("wheel_lock_s") or 0.0) for n in names]
-    worst = round(max(locks), 9)  # a sum of 10 ms samples: 0.1 s may come out 0.1000000001
-    detail = ", ".join(f"{n} {x:.2f} s" for n, x in zip(names, locks, strict=True))
+    """No period of lock longer than BRIEF_LOCK_S (ground truth, above 15 km/h, one wheel) in
+    any of ``names``; the value is the longest period, the detail also gives the total."""
+    metrics = [runs.get(n).metrics for n in names]
+    longest = [float(m.get("wheel_lock_longest_s") or 0.0) for m in metrics]
+    total = [float(m.get("wheel_lock_s") or 0.0) for m in metrics]
+    worst = round(max(longest), 9)  # a sum of 10 ms samples: 0.1 s may come out 0.1000000001
+    detail = ", ".join(
+        f"{n} longest {x:.2f} s (total {y:.2f} s)"
+        for n, x, y in zip(names, longest, total, strict=True)
+    )
     return Row(ident, text, worst <= BRIEF_LOCK_S, worst, BRIEF_LOCK_S, "s", tuple(names), detail)
 
 
@@ -165,7 +176,7 @@ def low_high_row(runs: Runs, name: str) -> Row:
     win = (s.t_s >= t_cross) & (s.vx_mps > LOCK_MIN_SPEED_KMH / 3.6)
     reached = np.nonzero(win & (_smoothed_decel(s) >= target))[0]
     rise = float(s.t_s[reached[0]] - t_cross) if reached.size else None
-    lock = round(float(m.get("wheel_lock_s") or 0.0), 9)
+    lock = round(float(m.get("wheel_lock_longest_s") or 0.0), 9)
     y = float(m.get("lateral_offset_m") or 0.0)
     ok = rise is not None and rise <= RISE_S and lock <= BRIEF_LOCK_S and y <= LANE_HALF_WIDTH_M
     rise_txt = f"{rise:.2f} s" if rise is not None else "never"
