@@ -6,7 +6,8 @@
   and the computed result cannot drift apart (regenerate with `ebus r13 --strategy all
   --engine batch --json F` and `scripts/update_readme.py --r13 F`).
 - Which rows fail is pinned per strategy (KNOWN_FAILURES): a new failure or a new pass must be
-  looked at and documented (issue 14 is to empty the ABS strategies' lists).
+  looked at and documented. The ABS strategies (proposed, proposed_plus, friction_only) pass
+  every requirement, laden and unladen (issue 14).
 """
 
 from __future__ import annotations
@@ -31,28 +32,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: (paragraph, requirement text) of the rows each strategy fails on the bus plant as shipped.
 KNOWN_FAILURES: dict[str, set[tuple[str, str]]] = {
-    "proposed": {
-        # since issue 13's rolling reference (the mean of the wheels): 23.6 s of ABS on ice draw
-        # 345 NL, the 5th application gives 2.13 m/s^2 (it passed at 2.74 with 317 NL)
-        (
-            "5.1",
-            "energy: after ABS braking for t on ice and 4 full applications at a stop, the 5th still gives the secondary braking",
-        ),
-        ("5.3.1", "no lock, 40 km/h, low adhesion (ice)"),
-        ("5.3.1", "no lock, 0.8 v_max = 80 km/h, low adhesion (ice)"),
-        ("5.3.2", "no lock at a high -> low adhesion step"),
-        (
-            "5.3.7",
-            "split adhesion: steering within 120 deg in 2 s and 240 deg in all, no tyre crosses the line",
-        ),
-    },
-    "friction_only": {
-        ("5.3.2", "no lock at a high -> low adhesion step"),
-        (
-            "5.3.7",
-            "split adhesion: steering within 120 deg in 2 s and 240 deg in all, no tyre crosses the line",
-        ),
-    },
+    # issue 14: every ABS strategy passes every requirement (asserted below)
+    "proposed": set(),
+    "friction_only": set(),
+    "proposed_plus": set(),
     "regen_only": {
         ("4.1", "warning signal on when energised, off after the self-check, before braking"),
         ("5.3.1", "no lock, 40 km/h, low adhesion (ice)"),
@@ -85,29 +68,29 @@ KNOWN_FAILURES: dict[str, set[tuple[str, str]]] = {
             "split adhesion: steering within 120 deg in 2 s and 240 deg in all, no tyre crosses the line",
         ),
     },
-    "proposed_plus": {
-        # ice 40 unladen since issue 13's allocation (the motor no longer drives to spin a
-        # wheel up): all four wheels lock together at ~18 km/h when v_ref has drifted low
-        ("5.3.1", "no lock, 40 km/h, low adhesion (ice)"),
-        ("5.3.1", "no lock, 0.8 v_max = 80 km/h, low adhesion (ice)"),
-        ("5.3.2", "no lock at a high -> low adhesion step"),
-        (
-            "5.3.7",
-            "split adhesion: steering within 120 deg in 2 s and 240 deg in all, no tyre crosses the line",
-        ),
-    },
 }
 
 
-#: The module's one fixture runs the whole suite (every strategy, ~100 stops on 2 cores): 300 s
-#: and more on this machine since issue 13 (longer ice stops). The timeout guards against hangs;
-#: it measures no speed.
+#: The ABS strategies: issue 14 has them pass every requirement, in the default suite. The
+#: other two (regen_only, no_abs) are the slow suite's (their stops are the longest: locked
+#: wheels on ice), and so is the check of the whole README and R13.md blocks.
+ABS_STRATEGIES = ("proposed", "friction_only", "proposed_plus")
+
+#: A fixture runs the suite for the ABS strategies (~60 stops on 2 cores, 3-5 min on this
+#: machine). The timeout guards against hangs; it measures no speed.
 pytestmark = pytest.mark.timeout(900)
 
 
 @pytest.fixture(scope="module")
 def rows():
-    return evaluate_many(list(STRATEGIES), "batch", jobs=2, progress=False)
+    return evaluate_many(list(ABS_STRATEGIES), "batch", jobs=2, progress=False)
+
+
+@pytest.fixture(scope="module")
+def all_rows(rows):
+    others = [s for s in STRATEGIES if s not in ABS_STRATEGIES]
+    every = rows + evaluate_many(others, "batch", jobs=2, progress=False)
+    return sorted(every, key=lambda r: STRATEGIES.index(r.strategy))  # `ebus r13`'s order
 
 
 def _block(page: Path, name: str) -> str:
@@ -116,11 +99,25 @@ def _block(page: Path, name: str) -> str:
     return text.split(start, 1)[1].split(end, 1)[0]
 
 
+def _columns(table: str, strategies: tuple[str, ...]) -> list[list[str]]:
+    """The README summary table's rows (para, requirement and the cells of ``strategies``)."""
+    lines = [ln for ln in table.splitlines() if ln.startswith("|")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    keep = [0, 1] + [head.index(f"`{s}`") for s in strategies]
+    return [[[c.strip() for c in ln.strip("|").split("|")][i] for i in keep] for ln in lines]
+
+
+def _sections(block: str) -> dict[str, str]:
+    """docs/R13.md's block per strategy: {strategy: its section}."""
+    parts = block.split("\n`")
+    return {p.lstrip("`").split("`", 1)[0]: p.lstrip("`") for p in parts if p.strip()}
+
+
 def test_every_row_has_the_json_fields_and_survives_the_round_trip(rows, tmp_path) -> None:
     path = tmp_path / "r13.json"
     write_json(rows, path)
     objs = json.loads(path.read_text())
-    assert len(objs) == len(rows) and len(rows) % len(STRATEGIES) == 0
+    assert len(objs) == len(rows) and len(rows) % len(ABS_STRATEGIES) == 0
     for obj in objs:
         assert {"id", "text", "passed", "value", "limit", "unit", "runs"} <= set(obj)
         assert obj["id"][0].isdigit() and obj["runs"], obj
@@ -141,14 +138,32 @@ def test_values_and_verdicts_agree(rows) -> None:
         assert ok == r.passed, r
 
 
-def test_readme_and_r13_page_are_made_from_these_rows(rows) -> None:
-    assert _block(ROOT / "README.md", "r13-summary") == summary_markdown(rows)
-    assert _block(ROOT / "docs" / "R13.md", "r13") == detail_markdown(rows)
+def test_every_abs_strategy_passes_every_requirement(rows) -> None:
+    failed = [(r.strategy, r.id, r.text, r.detail) for r in rows if not r.passed]
+    assert not failed, failed
+    assert {r.strategy for r in rows} == set(ABS_STRATEGIES)
 
 
-def test_the_failures_are_the_known_ones(rows) -> None:
+def test_readme_and_r13_page_show_these_rows(rows) -> None:
+    """The README table's columns and docs/R13.md's sections of the ABS strategies are these
+    rows (the whole blocks: the slow test below)."""
+    readme = _block(ROOT / "README.md", "r13-summary")
+    assert _columns(readme, ABS_STRATEGIES) == _columns(summary_markdown(rows), ABS_STRATEGIES)
+    page = _sections(_block(ROOT / "docs" / "R13.md", "r13"))
+    for s, text in _sections(detail_markdown(rows)).items():
+        assert page[s] == text, s
+
+
+@pytest.mark.slow
+def test_readme_and_r13_page_are_made_from_these_rows(all_rows) -> None:
+    assert _block(ROOT / "README.md", "r13-summary") == summary_markdown(all_rows)
+    assert _block(ROOT / "docs" / "R13.md", "r13") == detail_markdown(all_rows)
+
+
+@pytest.mark.slow
+def test_the_failures_are_the_known_ones(all_rows) -> None:
     failed = {s: set() for s in STRATEGIES}
-    for r in rows:
+    for r in all_rows:
         if not r.passed:
             failed[r.strategy].add((r.id, r.text))
     assert failed == {s: KNOWN_FAILURES.get(s, set()) for s in STRATEGIES}
