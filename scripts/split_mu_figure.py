@@ -60,8 +60,8 @@ def main(argv: list[str] | None = None) -> int:
         ax_s.plot(t, hand, color=line.get_color(), label=s.strategy)
     for sign in (1, -1):
         ax_y.axhline(sign * front_limit, color="k", lw=0.8, ls=":")
-        ax_s.axhline(sign * STEER_TOTAL_DEG, color="r", lw=0.8, ls=":")
-        ax_s.plot([0, STEER_FIRST_S], [sign * STEER_FIRST_DEG] * 2, color="r", lw=1.2)
+        ax_s.axhline(sign * STEER_TOTAL_DEG, color="k", lw=0.8, ls=":")
+        ax_s.plot([0, STEER_FIRST_S], [sign * STEER_FIRST_DEG] * 2, color="k", lw=1.2)
     ax_y.axhline(0.0, color="0.5", lw=0.8)
     ax_y.set_ylabel("axle centre y [m]\n(dotted: a front tyre on the line)")
     ax_r.set_ylabel("yaw rate [rad/s]")
