@@ -1,4 +1,4 @@
-"""The `ebus` command line: run, record, replay, report, r13, bench, sweep, robustness, tools.
+"""The `ebus` command line: run, record, live, replay, report, r13, bench, sweep, robustness, tools.
 
 Every user error (bad scenario, missing file, bad parameter) ends in one line on stderr naming
 what is wrong and exit status 2; no traceback. Each command lives in its own module of
@@ -16,6 +16,7 @@ from ebus_sim.commands import (
     bench,
     can_bridge,
     export_can,
+    live,
     r13,
     record,
     replay,
@@ -31,6 +32,7 @@ COMMANDS = (
     tools,
     run,
     record,
+    live,
     replay,
     report,
     r13,

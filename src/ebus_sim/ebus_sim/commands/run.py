@@ -75,6 +75,9 @@ def summary(o: RunOutcome) -> str:
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.engine == "batch" and args.progress:
         raise ValueError("--progress: the batch engine shows no progress; use --engine graph")
+    live = live_options(args)
+    if live is not None and args.engine == "batch":
+        raise ValueError("--live: the batch engine runs no graph to watch; use --engine graph")
     outcome = run_scenario(
         args.scenario,
         args.strategy,
@@ -84,6 +87,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         args.engine,
         progress=sys.stderr.isatty() or args.progress,
         overrides=parse_overrides(args.param) or None,
+        live=live,
     )
     if args.metrics:
         from ebus_sim.analysis.metrics import write_metrics_json
@@ -136,9 +140,46 @@ def _cmd_launch(args: argparse.Namespace) -> int:
         args.mode,
         external_recorders=args.wait_recorders,
         overrides=parse_overrides(args.param) or None,
+        live=live_options(args),
     )
     print(f"ebus launch: run ended after {res.wall_s:.2f} s wall", file=sys.stderr)
     return 0
+
+
+def _add_live_options(p: argparse.ArgumentParser) -> None:
+    from ebus_sim.commands.live import port_arg
+    from ebus_sim.live.server import DEFAULT_HOST, DEFAULT_PORT
+
+    p.add_argument(
+        "--live",
+        nargs="?",
+        type=port_arg,
+        const=DEFAULT_PORT,
+        metavar="PORT",
+        help=f"serve the run to Foxglove over WebSocket (port default {DEFAULT_PORT}; 0: any free)",
+    )
+    p.add_argument(
+        "--live-host",
+        metavar="HOST",
+        help=f"with --live: address to bind (default {DEFAULT_HOST}, this machine only; "
+        "0.0.0.0: every network, no authentication)",
+    )
+    p.add_argument(
+        "--live-wait",
+        action="store_true",
+        help="with --live: start the run once a Foxglove client has subscribed",
+    )
+
+
+def live_options(args: argparse.Namespace):
+    """The LiveOptions of --live / --live-host / --live-wait, or None without --live."""
+    from ebus_sim.live.run import LiveOptions
+
+    if args.live is None:
+        if args.live_host is not None or args.live_wait:
+            raise ValueError("--live-host and --live-wait need --live")
+        return None
+    return LiveOptions(args.live, args.live_host or LiveOptions.host, args.live_wait)
 
 
 def _add_param_option(p: argparse.ArgumentParser) -> None:
@@ -166,6 +207,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--progress", action="store_true", help="show progress even when piped")
     _add_param_option(p)
+    _add_live_options(p)
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser(
         "launch",
@@ -183,6 +225,7 @@ def add_parser(sub) -> None:
         help="start only once N recorders (`ebus record`, started first) subscribed",
     )
     _add_param_option(p)
+    _add_live_options(p)
     p.set_defaults(func=_cmd_launch)
     p = sub.add_parser("demo", help="the default demo: one stop with every strategy + report")
     p.add_argument("--scenario", default=DEMO_SCENARIO)

@@ -236,14 +236,16 @@ def run_processes(
     timeout_s: float = 600.0,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
     external_recorders: int = 0,
+    live: Any = None,
 ) -> GraphRun:
     """Run every node in its own OS process; ``record_to`` starts a recorder process first.
 
     The plant process exits at the end of the run; the ECUs and the recorder are then stopped
     with SIGINT (the recorder closes its file). ``external_recorders``: recorders started
-    elsewhere (`ebus record`) the nodes wait for before they publish.
+    elsewhere (`ebus record`) the nodes wait for before they publish. ``live``
+    (live.run.LiveOptions): an `ebus live` process too, a recorder the nodes wait for.
     """
-    recorders = (1 if record_to is not None else 0) + external_recorders
+    recorders = (1 if record_to is not None else 0) + external_recorders + (live is not None)
     params = graph_parameters(scenario, strategy, mode, overrides, recorders)
     procs: dict[str, subprocess.Popen] = {}
     run_env = dict(os.environ if env is None else env)
@@ -254,6 +256,10 @@ def run_processes(
                 meta.write_text(json.dumps(dict(metadata or {})))
                 cmd = record_command(Path(record_to), meta, mode == "lockstep")
                 procs["recorder"] = _start_recorder(cmd, run_env)
+            if live is not None:
+                from ebus_sim.live.run import start_live_process
+
+                procs["live"] = start_live_process(live, mode == "lockstep", run_env)
             for node in ("bcu", "mcu", "vcu", "plant"):
                 pf = Path(tmp) / f"{node}.yaml"
                 write_params_file(pf, node, params[node])
@@ -282,15 +288,15 @@ def run_processes(
             timing = json.loads(plant.stdout.read().strip().splitlines()[-1])
         finally:
             for name, p in procs.items():
-                if p.poll() is None and name != "recorder":
+                if p.poll() is None and name not in ("recorder", "live"):
                     p.send_signal(signal.SIGINT)
             for name, p in procs.items():
-                if name != "recorder":
+                if name not in ("recorder", "live"):
                     _wait(p)
-            rec = procs.get("recorder")
-            if rec is not None and rec.poll() is None:
-                rec.send_signal(signal.SIGINT)
-                _wait(rec)
+            for rec in (procs.get("recorder"), procs.get("live")):
+                if rec is not None and rec.poll() is None:
+                    rec.send_signal(signal.SIGINT)
+                    _wait(rec)
     return GraphRun(timing["sim_s"], timing["wall_s"], timing["cycles"])
 
 

@@ -40,6 +40,7 @@ def run_scenario(
     progress: bool = False,
     domain_id: int | None = None,  # None: a private domain reserved for this run
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    live: Any = None,  # live.run.LiveOptions: serve the graph run to Foxglove as well
 ) -> RunOutcome:
     """Run one scenario and return its metrics (and the MCAP path when recorded)."""
     scenario, text = load(scenario_ref)
@@ -66,7 +67,16 @@ def run_scenario(
     metadata = _metadata(scenario, text, strategy, mode, overrides)
     try:
         res = _run_graph(
-            scenario, strategy, mode, processes, out_path, metadata, progress, domain_id, overrides
+            scenario,
+            strategy,
+            mode,
+            processes,
+            out_path,
+            metadata,
+            progress,
+            domain_id,
+            overrides,
+            live,
         )
         series = series_from_mcap(out_path)
         metrics = compute_metrics(series)
@@ -159,6 +169,7 @@ def _run_graph(
     progress: bool,
     domain_id: int,
     overrides: Mapping[str, Mapping[str, Any]] | None,
+    live: Any = None,
 ) -> Any:
     """The graph run recorded to ``out_path``, in one process or one process per node."""
     from ebus_sim.engines.domains import isolated_env
@@ -175,7 +186,23 @@ def _run_graph(
             env=isolated_env(domain_id),
             progress=progress,
             overrides=overrides,
+            live=live,
         )
+    if live is not None:  # the recorder writes through to the live server (live.forward)
+        from ebus_sim.live.run import live_writer
+
+        with live_writer(live, out_path, metadata) as writer:
+            return run_in_process(
+                scenario,
+                strategy,
+                mode,
+                recorder_factory=lambda ctx: Recorder(
+                    writer, lockstep=mode == "lockstep", context=ctx
+                ),
+                progress=progress,
+                domain_id=domain_id,
+                overrides=overrides,
+            )
     return run_in_process(
         scenario,
         strategy,

@@ -1,0 +1,100 @@
+"""`ebus live`: serve a graph already running on the domain to Foxglove, until SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Any
+
+from ebus_sim.live.server import DEFAULT_HOST, DEFAULT_PORT, parse_port
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``ebus live`` on an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "live",
+        help="serve a running graph to Foxglove (WebSocket) until SIGINT/SIGTERM",
+        description="Attach to a graph already running on this ROS domain (`ebus launch`, "
+        "`scripts/start_graph.sh`, a ROS 2 launch) and serve its topics to Foxglove over the "
+        "Foxglove WebSocket protocol: every topic of the topic table with its ros2msg schema, "
+        "the raw CDR bytes at simulated time. Localhost only unless --host says otherwise.",
+    )
+    p.add_argument(
+        "--port",
+        type=port_arg,
+        default=DEFAULT_PORT,
+        help=f"TCP port (default {DEFAULT_PORT}; 0: any free port, printed)",
+    )
+    p.add_argument(
+        "--host",
+        default=DEFAULT_HOST,
+        help=f"address to bind (default {DEFAULT_HOST}: this machine only; 0.0.0.0 serves "
+        "every network the machine is on: only where you trust it, there is no authentication)",
+    )
+    p.add_argument(
+        "--topics", nargs="+", metavar="TOPIC", help="subset of the topic table (default: all)"
+    )
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="lockstep graph started after this: CAN message k at k * 10 ms (as `ebus record`)",
+    )
+    p.add_argument(
+        "--wait-client",
+        action="store_true",
+        help="subscribe to the graph only once a Foxglove client has subscribed",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of wall time")
+    p.set_defaults(func=run_live)
+    return p
+
+
+def port_arg(text: str) -> int:
+    try:
+        return parse_port(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def run_live(args: argparse.Namespace) -> int:
+    from rclpy.experimental import EventsExecutor
+
+    from ebus_sim.commands.signals import rclpy_until_signal
+    from ebus_sim.live.forward import LiveOnlyWriter
+    from ebus_sim.live.run import READY, announce
+    from ebus_sim.live.server import LiveServer
+    from ebus_sim.recording.recorder import Recorder, resolve_topics
+
+    rows = resolve_topics(args.topics)
+    if args.duration is not None and args.duration <= 0:
+        raise ValueError(f"--duration {args.duration}: must be > 0")
+    with LiveServer(rows, host=args.host, port=args.port) as server:
+        announce(server, "attached to the graph on this ROS domain")
+        with rclpy_until_signal() as stopped:
+            if args.wait_client:
+                print("ebus live: waiting for a Foxglove client to subscribe", file=sys.stderr)
+                if not server.wait_for_subscriber(stopped=stopped):
+                    return 0
+            executor = EventsExecutor()
+            # the recorder's subscriptions and time base, writing to the server instead of a file
+            node = Recorder(
+                LiveOnlyWriter(server), rows, lockstep=args.lockstep, node_name="ebus_live"
+            )
+            try:
+                executor.add_node(node)
+                print(
+                    f"ebus live: {READY} {len(rows)} topics; Ctrl-C to stop",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                end = time.monotonic() + args.duration if args.duration else None
+                while not stopped() and (end is None or time.monotonic() < end):
+                    executor.spin_once(timeout_sec=0.1)
+            finally:
+                executor.remove_node(node)
+                node.destroy_node()
+                executor.shutdown()
+    total = sum(server.counts.values())
+    print(f"ebus live: forwarded {total} messages", file=sys.stderr)
+    return 0
