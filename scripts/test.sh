@@ -5,17 +5,17 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 "$root/scripts/setup.sh"
 cd "$root"
 
-# Foxglove's own MCAP decoder (../shared/tools/foxglove-decode, npm packages) for the test that
-# checks Foxglove shows our recordings; installed once into .venv/. Without node it is skipped.
-fox_src="$root/../shared/tools/foxglove-decode"
-fox_dst="$root/.venv/foxglove-decode"
-if [[ -z "${EBUS_FOXGLOVE_DECODE:-}" && -d "$fox_src" ]] && command -v npm >/dev/null; then
-  if [[ ! -d "$fox_dst/node_modules" ]]; then
-    rm -rf "$fox_dst" && mkdir -p "$fox_dst" && cp -r "$fox_src"/. "$fox_dst"/ && chmod -R u+w "$fox_dst"
-    (cd "$fox_dst" && npm install --no-audit --no-fund --loglevel=error >/dev/null 2>&1) \
-      || { echo "test: npm install of foxglove-decode failed; its test will be skipped" >&2; rm -rf "$fox_dst/node_modules"; }
+# Foxglove's own npm libraries (tests/foxglove: the MCAP decode check and the live-server client)
+# for the tests that show Foxglove reads our recordings and our live server; installed from its
+# lockfile when it changed. Without node and npm those tests are skipped and say why.
+fox="$root/tests/foxglove"
+if command -v npm >/dev/null && command -v node >/dev/null; then
+  if [[ ! -f "$fox/node_modules/.package-lock.json" || "$fox/package-lock.json" -nt "$fox/node_modules/.package-lock.json" ]]; then
+    (cd "$fox" && npm ci --no-audit --no-fund --loglevel=error >/dev/null) \
+      || { echo "test: npm ci in tests/foxglove failed; the Foxglove tests will be skipped" >&2; rm -rf "$fox/node_modules"; }
   fi
-  [[ -d "$fox_dst/node_modules" ]] && export EBUS_FOXGLOVE_DECODE="$fox_dst"
+else
+  echo "test: node/npm not found; the Foxglove tests (tests/foxglove) will be skipped" >&2
 fi
 
 .venv/bin/ruff check .

@@ -2,7 +2,8 @@
 // subscribes to topics and decodes their CDR messages with Foxglove's ROS 2 reader.
 //   node live-client.mjs --url ws://127.0.0.1:8765 --topic /plant/odom [--topic T]...
 //        [--count N] [--timeout S] [--retry S]
-// Prints one JSON line per channel advertised ({"advertised": topic, type, encoding}), one per
+// Prints one JSON line per channel advertised ({"advertised": topic, type, encoding,
+// schema_encoding, schema}), one per
 // decoded message ({"topic", "log_time_ns", "msg"}), and last a summary line
 // ({"done": true, "counts": {...}, "errors": [...]}). Ends once every topic has N messages (0:
 // runs until the server closes), when the server closes, or after S seconds; exit status 0 if
@@ -42,13 +43,19 @@ const subs = new Map(); // subscription id -> {topic, reader}
 const emit = (obj) => process.stdout.write(JSON.stringify(obj) + "\n");
 let finished = false;
 
+let client = null;
+let timer = null;
+
+// Print the summary and let node exit by itself once the socket is closed (process.exit()
+// could cut stdout short).
 function finish() {
   if (finished) return;
   finished = true;
+  clearTimeout(timer);
+  client?.close();
   const complete = opts.topics.every((t) => counts[t] >= Math.max(opts.count, 1));
   emit({ done: true, counts, errors });
   process.exitCode = complete && errors.length === 0 ? 0 : 1;
-  setImmediate(() => process.exit());
 }
 
 function connect(deadline) {
@@ -65,10 +72,16 @@ function connect(deadline) {
       finish();
     }
   });
-  const client = new FoxgloveClient({ ws });
+  client = new FoxgloveClient({ ws });
   client.on("advertise", (channels) => {
     for (const ch of channels) {
-      emit({ advertised: ch.topic, type: ch.schemaName, encoding: ch.encoding });
+      emit({
+        advertised: ch.topic,
+        type: ch.schemaName,
+        encoding: ch.encoding,
+        schema_encoding: ch.schemaEncoding,
+        schema: ch.schema,
+      });
       if (!(ch.topic in counts)) continue;
       let reader = null;
       try {
@@ -91,17 +104,14 @@ function connect(deadline) {
     } catch (e) {
       errors.push(`${sub.topic}: message does not decode: ${e.message}`);
     }
-    if (opts.count > 0 && opts.topics.every((t) => counts[t] >= opts.count)) {
-      client.close();
-      finish();
-    }
+    if (opts.count > 0 && opts.topics.every((t) => counts[t] >= opts.count)) finish();
   });
   client.on("close", () => {
     if (opened) finish();
   });
 }
 
-setTimeout(() => {
+timer = setTimeout(() => {
   errors.push(`timeout after ${opts.timeout} s`);
   finish();
 }, opts.timeout * 1000);

@@ -16,7 +16,7 @@ while (args.length) {
   const flag = args.shift();
   if (flag !== "--dump" || !args.length) {
     console.error(`usage: node mcap-check.mjs FILE.mcap [--dump TOPIC]... (bad argument ${flag})`);
-    process.exit(2);
+    process.exit(2); // nothing written to stdout yet
   }
   dump.add(args.shift());
 }
@@ -79,5 +79,5 @@ for (const [topic, info] of Object.entries(out.channels)) {
   if (info.errors) out.problems.push(`${topic}: ${info.errors} messages do not decode`);
 }
 out.ok = out.problems.length === 0;
+process.exitCode = out.ok ? 0 : 1; // no process.exit(): it would cut a long stdout short
 console.log(JSON.stringify(out));
-process.exit(out.ok ? 0 : 1);
