@@ -125,16 +125,38 @@ def assert_live_equals_recording(messages, mcap: Path, at_least: int = 50) -> No
             assert m["msg"] in want[key], key
 
 
-def test_live_lockstep_run_equals_its_recording(tmp_path):
-    """`ebus run --live` on a free port: Foxglove's client decodes what the MCAP holds."""
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    """`ebus run --live` on a free port, watched by Foxglove's client from the start:
+    (advertised, messages, summary, MCAP path, run's stdout)."""
     foxglove_dir()
-    mcap = tmp_path / "run.mcap"
+    mcap = tmp_path_factory.mktemp("live") / "run.mcap"
     run = Ebus("run", "wet_asphalt_50_laden", "--live", "0", "--live-wait", "--out", str(mcap))
     viewer = client(run.url(), WATCHED, count=0)  # until the run ends and the server closes
     advertised, messages, summary = client_output(viewer)
     rc, out = run.finish()
     assert rc == 0, "".join(run.stderr)
+    return advertised, messages, summary, mcap, out
+
+
+def test_live_lockstep_run_equals_its_recording(lockstep_run):
+    """Foxglove's client decodes what the run's MCAP holds, at the same (simulated) times."""
+    advertised, messages, summary, mcap, out = lockstep_run
     assert "stopping distance" in out
+    assert summary["errors"] == []
+    assert_advertised_like_the_recording(advertised)
+    assert_live_equals_recording(messages, mcap)
+
+
+def test_launch_live_lockstep_equals_the_in_process_recording(lockstep_run):
+    """`ebus launch --live` (one process per node, `ebus live` beside them): the lockstep graph
+    is bit-reproducible, so what Foxglove's client decodes equals the in-process recording."""
+    mcap = lockstep_run[3]
+    run = Ebus("launch", "wet_asphalt_50_laden", "--mode", "lockstep", "--live", "0", "--live-wait")
+    viewer = client(run.url(), WATCHED, count=0)
+    advertised, messages, summary = client_output(viewer)
+    rc, _ = run.finish()
+    assert rc == 0, "".join(run.stderr)
     assert summary["errors"] == []
     assert_advertised_like_the_recording(advertised)
     assert_live_equals_recording(messages, mcap)
