@@ -78,9 +78,8 @@ def run_live(args: argparse.Namespace) -> int:
                     return 0
             executor = EventsExecutor()
             # the recorder's subscriptions and time base, writing to the server instead of a file
-            node = Recorder(
-                LiveOnlyWriter(server), rows, lockstep=args.lockstep, node_name="ebus_live"
-            )
+            sink = LiveOnlyWriter(server)
+            node = Recorder(sink, rows, lockstep=args.lockstep, node_name="ebus_live")
             try:
                 executor.add_node(node)
                 print(
@@ -95,6 +94,6 @@ def run_live(args: argparse.Namespace) -> int:
                 executor.remove_node(node)
                 node.destroy_node()
                 executor.shutdown()
-    total = sum(server.counts.values())
+    total = sum(sink.counts.values())
     print(f"ebus live: forwarded {total} messages", file=sys.stderr)
     return 0

@@ -111,7 +111,6 @@ class LiveServer:
                 row.name, message_encoding="cdr", schema=schemas[row.type], context=self._context
             )
         self._clock_topic = T.CLOCK.name
-        self.counts: dict[str, int] = dict.fromkeys(self._channels, 0)
 
     @property
     def url(self) -> str:
@@ -124,7 +123,6 @@ class LiveServer:
         if channel is None:
             return
         channel.log(data, log_time=log_time_ns)
-        self.counts[topic] += 1
         if topic == self._clock_topic:
             self._server.broadcast_time(log_time_ns)
 
