@@ -15,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -39,7 +40,8 @@ class Ebus:
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.lines: queue.Queue[str] = queue.Queue()
         self.stderr: list[str] = []
-        threading.Thread(target=self._read, daemon=True).start()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
 
     def _read(self) -> None:
         for line in self.proc.stderr:
@@ -69,24 +71,29 @@ class Ebus:
             if self.proc.poll() is None:
                 self.proc.kill()
                 self.proc.wait()
+            self._reader.join(timeout=10)  # every stderr line read
         return self.proc.returncode, out
 
 
 def client(url: str, topics, count: int, timeout_s: float = 120.0) -> subprocess.Popen:
-    """Foxglove's client subscribed to ``topics``; ``count`` 0: until the server closes."""
+    """Foxglove's client subscribed to ``topics``; ``count`` 0: until the server closes. Its
+    output goes to a file: a pipe nobody reads while the test publishes would stall it."""
     cmd = ["node", "live-client.mjs", "--url", url, "--count", str(count)]
     cmd += ["--timeout", str(timeout_s), "--retry", "30"]
     for t in topics:
         cmd += ["--topic", t.name if isinstance(t, T.Topic) else t]
-    return subprocess.Popen(
-        cmd, cwd=foxglove_dir(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    out = tempfile.TemporaryFile("w+")  # noqa: SIM115 (closed by client_output)
+    proc = subprocess.Popen(cmd, cwd=foxglove_dir(), stdout=out, stderr=subprocess.PIPE, text=True)
+    proc.output_file = out
+    return proc
 
 
 def client_output(proc: subprocess.Popen, timeout_s: float = 150.0):
     """(advertised {topic: line}, messages [{topic, log_time_ns, msg}], summary) of a client."""
-    out, err = proc.communicate(timeout=timeout_s)
-    lines = [json.loads(x) for x in out.splitlines()]
+    _, err = proc.communicate(timeout=timeout_s)
+    proc.output_file.seek(0)
+    lines = [json.loads(x) for x in proc.output_file.read().splitlines()]
+    proc.output_file.close()
     assert lines and lines[-1].get("done"), f"client ended without a summary: {err}"
     advertised = {x["advertised"]: x for x in lines if "advertised" in x}
     messages = [x for x in lines if "topic" in x]
@@ -231,7 +238,7 @@ def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(tmp_path
         sent[T.PLANT_ODOM.name][t_ns] = plain(odom)
         sent[T.CAN_BCU.name][t_ns] = plain(can)
         k[0] += 1
-        executor.spin_once(timeout_sec=0.005)
+        executor.spin_once(timeout_sec=0.01)  # about the graph's 100 Hz
 
     try:
         for n in (20, 30):  # one client after the other: the first leaves, the second is served
@@ -268,22 +275,36 @@ def busy_port():
         yield s.getsockname()[1]
 
 
-def _one_line_error(args, needle: str) -> str:
-    res = subprocess.run(
-        [sys.executable, "-m", "ebus_sim.cli", *args], capture_output=True, text=True, timeout=120
-    )
-    assert res.returncode == 2, res.stderr
-    assert "Traceback" not in res.stderr
-    lines = [x for x in res.stderr.splitlines() if "error" in x]
-    assert len(lines) == 1 and needle in lines[0], res.stderr
+def _one_line_error(capsys, args, needle: str) -> str:
+    """`ebus ARGS` (in this process: the same main) exits 2 with one error line, no traceback."""
+    from ebus_sim.cli import main
+
+    try:
+        rc = main(args)
+    except SystemExit as exc:  # argparse's own errors
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "Traceback" not in err
+    lines = [x for x in err.splitlines() if "error" in x]
+    assert len(lines) == 1 and needle in lines[0], err
     return lines[0]
 
 
-def test_busy_port_is_one_line_naming_it(busy_port):
-    line = _one_line_error(["live", "--port", str(busy_port)], "Address already in use")
-    assert f"127.0.0.1:{busy_port}" in line
+def test_busy_port_is_one_line_naming_it(busy_port, capsys):
+    res = subprocess.run(
+        [sys.executable, "-m", "ebus_sim.cli", "live", "--port", str(busy_port)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [
+        f"ebus live: error: live server on 127.0.0.1:{busy_port}: Failed to bind port: "
+        "Address already in use (os error 98)"
+    ]
     line = _one_line_error(
-        ["run", "wet_asphalt_50_laden", "--live", str(busy_port)], "Address already in use"
+        capsys, ["run", "wet_asphalt_50_laden", "--live", str(busy_port)], "Address already in use"
     )
     assert line.startswith("ebus run: error: live server on") and str(busy_port) in line
 
@@ -293,9 +314,10 @@ def test_busy_port_is_one_line_naming_it(busy_port):
     [
         (["live", "--port", "0", "--host", "no-such-host.invalid"], "no-such-host.invalid"),
         (["run", "wet_asphalt_50_laden", "--live", "70000"], "port 70000"),
+        (["launch", "wet_asphalt_50_laden", "--live", "http"], "port 'http'"),
         (["run", "wet_asphalt_50_laden", "--live-host", "0.0.0.0"], "need --live"),
         (["run", "wet_asphalt_50_laden", "--engine", "batch", "--live"], "batch engine"),
     ],
 )
-def test_bad_live_options_are_one_line(args, needle):
-    _one_line_error(args, needle)
+def test_bad_live_options_are_one_line(capsys, args, needle):
+    _one_line_error(capsys, args, needle)
