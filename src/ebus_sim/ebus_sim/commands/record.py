@@ -20,7 +20,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Record the topics of the topic table published by a graph started "
         "elsewhere to an MCAP file (ROS 2 profile), until SIGINT or SIGTERM.",
     )
-    p.add_argument("--out", required=True, type=Path, help="MCAP file to write")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--out", type=Path, help="MCAP file to write")
+    where.add_argument(
+        "--bag-dir",
+        type=Path,
+        metavar="DIR",
+        help="write a rosbag2 bag directory instead (DIR/metadata.yaml beside DIR/DIR_0.mcap) "
+        "for `ros2 bag info` / `ros2 bag play DIR`",
+    )
     p.add_argument(
         "--topics", nargs="+", metavar="TOPIC", help="subset of the topic table (default: all)"
     )
@@ -48,7 +56,12 @@ def run_record(args: argparse.Namespace) -> int:
     from ebus_sim.recording.recorder import Recorder, drain, resolve_topics
 
     rows = resolve_topics(args.topics)
-    out = Path(args.out)
+    if args.bag_dir is not None:
+        from ebus_sim.recording.bag import prepare_bag_dir
+
+        out = prepare_bag_dir(args.bag_dir, args.force)
+    else:
+        out = Path(args.out)
     if out.exists() and not args.force:
         raise McapFileError(f"{out}: exists (use --force to overwrite)")
     if args.duration is not None and args.duration <= 0:
@@ -88,6 +101,11 @@ def run_record(args: argparse.Namespace) -> int:
             executor.shutdown()
     total = sum(counts.values())
     print(f"ebus record: wrote {total} messages to {out}", file=sys.stderr)
+    if args.bag_dir is not None:
+        from ebus_sim.recording.bag import write_bag_metadata
+
+        meta = write_bag_metadata(args.bag_dir)
+        print(f"ebus record: bag directory {args.bag_dir} ({meta.name} written)", file=sys.stderr)
     for name, n in counts.items():
         print(f"  {name:24s} {n}", file=sys.stderr)
     return 0
