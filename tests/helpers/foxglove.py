@@ -2,8 +2,8 @@
 
 `foxglove_dir()` returns the installed package (``npm ci`` once if scripts/test.sh has not run
 it) or skips the test when node or npm is absent, saying so; `mcap_check` runs its MCAP decoder;
-`plain` turns an rclpy message into the JSON shape the Node checks print (field names of the
-.msg, lists for arrays), so values decoded by Foxglove compare with ours by ``==``.
+`plain` (ebus_sim.live.plain) turns an rclpy message into the JSON shape the Node checks print,
+so values decoded by Foxglove compare with ours by ``==``.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
+from ebus_sim.live.plain import plain  # noqa: F401 (re-exported for the tests)
 
 FOXGLOVE_DIR = Path(__file__).resolve().parents[1] / "foxglove"
 
@@ -44,19 +46,3 @@ def mcap_check(path: str | Path, dump: tuple[str, ...] = ()) -> dict[str, Any]:
     res = subprocess.run(cmd, cwd=foxglove_dir(), capture_output=True, text=True, timeout=120)
     assert res.stdout, f"mcap-check printed nothing (exit {res.returncode}): {res.stderr}"
     return json.loads(res.stdout)
-
-
-def plain(value: Any) -> Any:
-    """An rclpy message (or field value) as plain JSON data, the way the Node checks print it."""
-    if hasattr(value, "get_fields_and_field_types"):
-        return {
-            name: getattr(value, name)[0] if kind == "octet" else plain(getattr(value, name))
-            for name, kind in value.get_fields_and_field_types().items()
-        }  # a single byte field (rclpy: bytes of length 1) is a number to Foxglove
-    if isinstance(value, (bytes, bytearray)):
-        return list(value)
-    if hasattr(value, "tolist"):  # numpy arrays (float64[] fields)
-        return value.tolist()
-    if isinstance(value, (list, tuple)) or type(value).__name__ == "array":
-        return [plain(v) for v in value]
-    return value

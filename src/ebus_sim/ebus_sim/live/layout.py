@@ -287,8 +287,8 @@ def build_layout() -> dict[str, Any]:
     left = _split(
         "column",
         _split("column", "Plot!ebus_speeds", "Plot!ebus_slip", 50),
-        _split("column", "Plot!ebus_rear_torque", "StateTransitions!ebus_can", 60),
-        55,
+        _split("column", "Plot!ebus_rear_torque", "StateTransitions!ebus_can", 50),
+        50,
     )
     middle = _split(
         "column",
