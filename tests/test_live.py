@@ -9,6 +9,7 @@ wait is a condition with a deadline.
 from __future__ import annotations
 
 import json
+import os
 import queue
 import re
 import signal
@@ -139,22 +140,49 @@ def lockstep_run(tmp_path_factory):
     foxglove_dir()
     mcap = tmp_path_factory.mktemp("live") / "run.mcap"
     run = Ebus("run", "wet_asphalt_50_laden", "--live", "0", "--live-wait", "--out", str(mcap))
-    viewer = client(run.url(), WATCHED, count=0)  # until the run ends and the server closes
-    advertised, messages, summary = client_output(viewer)
-    rc, out = run.finish()
+    url = run.url()
+    # a viewer of every topic that subscribes and then stops reading (SIGSTOP): the lockstep
+    # graph must not wait for it (the run ends, complete; the SDK drops that client's backlog)
+    stalled = client(url, T.TOPIC_TABLE, count=0)
+    try:
+        deadline = time.monotonic() + 60
+        while '"advertised"' not in _output_so_far(stalled):
+            assert time.monotonic() < deadline and stalled.poll() is None, "no advertise"
+            time.sleep(0.05)  # polling a file another process writes, not synchronising ROS
+        os.kill(stalled.pid, signal.SIGSTOP)
+        viewer = client(url, WATCHED, count=0)  # until the run ends and the server closes
+        advertised, messages, summary = client_output(viewer)
+        rc, out = run.finish()
+        os.kill(stalled.pid, signal.SIGCONT)  # reads what its socket still holds, then ends
+        _, stalled_messages, _ = client_output(stalled, timeout_s=60)
+    finally:
+        stalled.kill()
+        stalled.wait()
     assert rc == 0, "".join(run.stderr)
-    return advertised, messages, summary, mcap, out
+    return advertised, messages, summary, mcap, out, len(stalled_messages)
+
+
+def _output_so_far(proc: subprocess.Popen) -> str:
+    proc.output_file.seek(0)
+    return proc.output_file.read()
 
 
 def test_live_lockstep_run_equals_its_recording(lockstep_run):
-    """Foxglove's client decodes what the run's MCAP holds, at the same (simulated) times."""
-    advertised, messages, summary, mcap, out = lockstep_run
+    """Foxglove's client decodes what the run's MCAP holds, at the same (simulated) times; a
+    second client that stopped reading did not hold the lockstep graph up."""
+    from ebus_sim.recording.reader import read_report
+
+    advertised, messages, summary, mcap, out, stalled = lockstep_run
     assert "stopping distance" in out
+    report = read_report(mcap)
+    assert report.complete and report.counts[T.PLANT_ODOM.name] > 300  # the whole stop
+    assert stalled < report.messages, "the stopped viewer was sent everything: no backlog?"
     assert summary["errors"] == []
     assert_advertised_like_the_recording(advertised)
     assert_live_equals_recording(messages, mcap)
 
 
+@pytest.mark.slow  # five processes: ~20 s on two busy cores; scripts/test_long.sh runs it
 def test_launch_live_lockstep_equals_the_in_process_recording(lockstep_run):
     """`ebus launch --live` (one process per node, `ebus live` beside them): the lockstep graph
     is bit-reproducible, so what Foxglove's client decodes equals the in-process recording."""
