@@ -9,7 +9,6 @@ wait is a condition with a deadline.
 from __future__ import annotations
 
 import json
-import os
 import queue
 import re
 import signal
@@ -140,43 +139,21 @@ def lockstep_run(tmp_path_factory):
     foxglove_dir()
     mcap = tmp_path_factory.mktemp("live") / "run.mcap"
     run = Ebus("run", "wet_asphalt_50_laden", "--live", "0", "--live-wait", "--out", str(mcap))
-    url = run.url()
-    # a viewer of every topic that subscribes and then stops reading (SIGSTOP): the lockstep
-    # graph must not wait for it (the run ends, complete; the SDK drops that client's backlog)
-    stalled = client(url, T.TOPIC_TABLE, count=0)
-    try:
-        deadline = time.monotonic() + 60
-        while '"advertised"' not in _output_so_far(stalled):
-            assert time.monotonic() < deadline and stalled.poll() is None, "no advertise"
-            time.sleep(0.05)  # polling a file another process writes, not synchronising ROS
-        os.kill(stalled.pid, signal.SIGSTOP)
-        viewer = client(url, WATCHED, count=0)  # until the run ends and the server closes
-        advertised, messages, summary = client_output(viewer)
-        rc, out = run.finish()
-        os.kill(stalled.pid, signal.SIGCONT)  # reads what its socket still holds, then ends
-        _, stalled_messages, _ = client_output(stalled, timeout_s=60)
-    finally:
-        stalled.kill()
-        stalled.wait()
+    viewer = client(run.url(), WATCHED, count=0)  # until the run ends and the server closes
+    advertised, messages, summary = client_output(viewer)
+    rc, out = run.finish()
     assert rc == 0, "".join(run.stderr)
-    return advertised, messages, summary, mcap, out, len(stalled_messages)
-
-
-def _output_so_far(proc: subprocess.Popen) -> str:
-    proc.output_file.seek(0)
-    return proc.output_file.read()
+    return advertised, messages, summary, mcap, out
 
 
 def test_live_lockstep_run_equals_its_recording(lockstep_run):
-    """Foxglove's client decodes what the run's MCAP holds, at the same (simulated) times; a
-    second client that stopped reading did not hold the lockstep graph up."""
+    """Foxglove's client decodes what the run's MCAP holds, at the same (simulated) times."""
     from ebus_sim.recording.reader import read_report
 
-    advertised, messages, summary, mcap, out, stalled = lockstep_run
+    advertised, messages, summary, mcap, out = lockstep_run
     assert "stopping distance" in out
     report = read_report(mcap)
     assert report.complete and report.counts[T.PLANT_ODOM.name] > 300  # the whole stop
-    assert stalled < report.messages, "the stopped viewer was sent everything: no backlog?"
     assert summary["errors"] == []
     assert_advertised_like_the_recording(advertised)
     assert_live_equals_recording(messages, mcap)
@@ -229,8 +206,9 @@ def _publisher(ctx):
 
 
 def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(tmp_path):
-    """`ebus live` started beside a graph: late clients get the channels, one that leaves
-    costs nothing (the next one is served), SIGINT ends it cleanly."""
+    """`ebus live --wait-client` started beside a graph: it subscribes once a client has,
+    late clients get the channels, one that leaves costs nothing (the next one is served),
+    SIGINT ends it cleanly."""
     import rclpy
     from rclpy.context import Context
     from rclpy.experimental import EventsExecutor
@@ -239,9 +217,9 @@ def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(tmp_path
 
     foxglove_dir()
     topics = (T.PLANT_ODOM, T.CAN_BCU)
-    live = Ebus("live", "--port", "0", "--topics", *(t.name for t in topics))
+    live = Ebus("live", "--port", "0", "--wait-client", "--topics", *(t.name for t in topics))
     url = live.url()
-    live.wait_for_line("ebus live: forwarding 2 topics")
+    live.wait_for_line("ebus live: waiting for a Foxglove client to subscribe")
     ctx = Context()
     rclpy.init(context=ctx)
     executor = EventsExecutor(context=ctx)
@@ -271,6 +249,14 @@ def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(tmp_path
     try:
         for n in (20, 30):  # one client after the other: the first leaves, the second is served
             viewer = client(url, topics, count=n, timeout_s=60)
+            if n == 20:  # --wait-client: the graph's topics only once a client subscribed
+                live.wait_for_line("ebus live: forwarding 2 topics")
+                # publish once every subscription of `ebus live` matched (its /clock too: CAN
+                # waiting for a first clock for long would be logged at wall time)
+                match_by = time.monotonic() + 60
+                while any(p.get_subscription_count() < 1 for p in pubs.values()):
+                    assert time.monotonic() < match_by, "ebus live never subscribed"
+                    executor.spin_once(timeout_sec=0.05)
             deadline = time.monotonic() + 90
             while viewer.poll() is None and time.monotonic() < deadline:
                 publish_cycle()

@@ -3,7 +3,7 @@
 //   node live-client.mjs --url ws://127.0.0.1:8765 --topic /plant/odom [--topic T]...
 //        [--count N] [--timeout S] [--retry S]
 // Prints one JSON line per channel advertised ({"advertised": topic, type, encoding,
-// schema_encoding, schema}), one per
+// schema_encoding, schema}) and one per subscription sent ({"subscribed": topic}), one per
 // decoded message ({"topic", "log_time_ns", "msg"}), and last a summary line
 // ({"done": true, "counts": {...}, "errors": [...]}). Ends once every topic has N messages (0:
 // runs until the server closes), when the server closes, or after S seconds; exit status 0 if
@@ -92,6 +92,7 @@ function connect(deadline) {
         continue;
       }
       subs.set(client.subscribe(ch.id), { topic: ch.topic, reader });
+      emit({ subscribed: ch.topic });
     }
   });
   client.on("message", ({ subscriptionId, timestamp, data }) => {

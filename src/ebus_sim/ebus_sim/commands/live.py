@@ -42,8 +42,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--wait-client",
-        action="store_true",
-        help="subscribe to the graph only once a Foxglove client has subscribed",
+        nargs="?",
+        type=clients_arg,
+        const=1,
+        default=0,
+        metavar="N",
+        help="subscribe to the graph only once N Foxglove clients (default 1) have subscribed",
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of wall time")
     p.set_defaults(func=run_live)
@@ -55,6 +59,16 @@ def port_arg(text: str) -> int:
         return parse_port(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def clients_arg(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number of clients, 1 or more")
+    return n
 
 
 def run_live(args: argparse.Namespace) -> int:
@@ -73,8 +87,10 @@ def run_live(args: argparse.Namespace) -> int:
         announce(server, "attached to the graph on this ROS domain")
         with rclpy_until_signal() as stopped:
             if args.wait_client:
-                print("ebus live: waiting for a Foxglove client to subscribe", file=sys.stderr)
-                if not server.wait_for_subscriber(stopped=stopped):
+                n = args.wait_client
+                what = "a Foxglove client" if n == 1 else f"{n} Foxglove clients"
+                print(f"ebus live: waiting for {what} to subscribe", file=sys.stderr, flush=True)
+                if not server.wait_for_subscribers(n, stopped=stopped):
                     return 0
             executor = EventsExecutor()
             # the recorder's subscriptions and time base, writing to the server instead of a file

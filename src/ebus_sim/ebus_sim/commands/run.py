@@ -147,7 +147,7 @@ def _cmd_launch(args: argparse.Namespace) -> int:
 
 
 def _add_live_options(p: argparse.ArgumentParser) -> None:
-    from ebus_sim.commands.live import port_arg
+    from ebus_sim.commands.live import clients_arg, port_arg
     from ebus_sim.live.server import DEFAULT_HOST, DEFAULT_PORT
 
     p.add_argument(
@@ -166,8 +166,12 @@ def _add_live_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--live-wait",
-        action="store_true",
-        help="with --live: start the run once a Foxglove client has subscribed",
+        nargs="?",
+        type=clients_arg,
+        const=1,
+        default=0,
+        metavar="N",
+        help="with --live: start the run once N Foxglove clients (default 1) have subscribed",
     )
 
 

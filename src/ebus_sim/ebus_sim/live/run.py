@@ -23,7 +23,7 @@ class LiveOptions:
 
     port: int = DEFAULT_PORT
     host: str = DEFAULT_HOST
-    wait: bool = False  # start the run once a client has subscribed
+    wait: int = 0  # start the run once this many clients have subscribed (0: at once)
 
 
 def announce(server: LiveServer, what: str) -> None:
@@ -35,9 +35,10 @@ def announce(server: LiveServer, what: str) -> None:
     )
 
 
-def wait_for_viewer(server: LiveServer) -> None:
-    print("ebus live: waiting for a Foxglove client to subscribe", file=sys.stderr, flush=True)
-    server.wait_for_subscriber()
+def wait_for_viewers(server: LiveServer, clients: int) -> None:
+    what = "a Foxglove client" if clients == 1 else f"{clients} Foxglove clients"
+    print(f"ebus live: waiting for {what} to subscribe", file=sys.stderr, flush=True)
+    server.wait_for_subscribers(clients)
 
 
 @contextmanager
@@ -49,7 +50,7 @@ def live_writer(options: LiveOptions, out: Path, metadata: Mapping[str, str]) ->
     with LiveServer(host=options.host, port=options.port) as server:
         announce(server, "this run")
         if options.wait:
-            wait_for_viewer(server)
+            wait_for_viewers(server, options.wait)
         writer = LiveWriter(out, server)
         try:
             writer.add_ebus_metadata(**dict(metadata))
@@ -63,7 +64,7 @@ def live_command(options: LiveOptions, lockstep: bool) -> list[str]:
     cmd = [sys.executable, "-m", "ebus_sim.cli", "live", "--port", str(options.port)]
     cmd += ["--host", options.host]
     if options.wait:
-        cmd.append("--wait-client")
+        cmd += ["--wait-client", str(options.wait)]
     return [*cmd, "--lockstep"] if lockstep else cmd
 
 

@@ -42,26 +42,33 @@ def parse_port(text: str) -> int:
 
 
 class _Subscriptions:
-    """The SDK's ServerListener: counts subscriptions so a run can wait for a viewer."""
+    """The SDK's ServerListener: which clients hold subscriptions, so a run can wait for its
+    viewers."""
 
     def __init__(self) -> None:
         self._cond = threading.Condition()
-        self.active = 0
-        self.ever = 0
+        self._by_client: dict[int, int] = {}  # client id -> channels it subscribed to
 
     def on_subscribe(self, client, channel) -> None:  # called on the SDK's thread
         with self._cond:
-            self.active += 1
-            self.ever += 1
+            self._by_client[client.id] = self._by_client.get(client.id, 0) + 1
             self._cond.notify_all()
 
     def on_unsubscribe(self, client, channel) -> None:
         with self._cond:
-            self.active = max(self.active - 1, 0)
+            left = self._by_client.get(client.id, 0) - 1
+            if left > 0:
+                self._by_client[client.id] = left
+            else:
+                self._by_client.pop(client.id, None)
 
-    def wait(self, timeout_s: float) -> bool:
+    @property
+    def clients(self) -> int:
+        return len(self._by_client)
+
+    def wait(self, clients: int, timeout_s: float) -> bool:
         with self._cond:
-            return self._cond.wait_for(lambda: self.active > 0, timeout=timeout_s)
+            return self._cond.wait_for(lambda: len(self._by_client) >= clients, timeout=timeout_s)
 
 
 class LiveServer:
@@ -127,18 +134,21 @@ class LiveServer:
             self._server.broadcast_time(log_time_ns)
 
     @property
-    def subscribed(self) -> int:
-        """Subscriptions of connected clients right now."""
-        return self._subscriptions.active
+    def subscribed_clients(self) -> int:
+        """Connected clients that hold at least one subscription right now."""
+        return self._subscriptions.clients
 
-    def wait_for_subscriber(
-        self, timeout_s: float | None = None, stopped: Callable[[], bool] = lambda: False
+    def wait_for_subscribers(
+        self,
+        clients: int = 1,
+        timeout_s: float | None = None,
+        stopped: Callable[[], bool] = lambda: False,
     ) -> bool:
-        """Block until a client subscribed to a channel (True), ``timeout_s`` passed or
-        ``stopped()`` (False)."""
+        """Block until ``clients`` clients have subscribed to a channel (True), ``timeout_s``
+        passed or ``stopped()`` (False)."""
         end = None if timeout_s is None else time.monotonic() + timeout_s
         while not stopped():
-            if self._subscriptions.wait(0.1):
+            if self._subscriptions.wait(clients, 0.1):
                 return True
             if end is not None and time.monotonic() > end:
                 return False
