@@ -156,3 +156,34 @@ def test_scripts_compute_speeds_slip_and_can_flags(recording, script_run):
             assert s["msg"][field] == pytest.approx(float(want[dbc_name]), abs=1e-9), field
         seen_abs |= s["msg"]["abs_rl"] == 1
     assert seen_abs  # the stop does bring ABS in: the flags are not all zero
+
+
+def _snake(key: str) -> str:
+    return re.sub(r"(?<!^)([A-Z])", r"_\1", key).lower()
+
+
+def test_every_config_key_is_one_foxglove_knows():
+    """Cross-check with the Foxglove SDK's own layout types (foxglove.layouts): every key of
+    every panel config and series is a field of the panel's config type."""
+    import dataclasses
+
+    import foxglove.layouts as fl
+
+    def fields(cls) -> set[str]:
+        return {f.name for f in dataclasses.fields(cls)}
+
+    types = {
+        "Plot": (fl.PlotConfig, fl.PlotSeries),
+        "StateTransitions": (fl.StateTransitionsConfig, fl.StateTransitionsSeries),
+    }
+    doc = json.loads(L.LAYOUT_FILE.read_text(encoding="utf-8"))
+    for pid, config in doc["configById"].items():
+        config_cls, series_cls = types[pid.split("!")[0]]
+        keys = {_snake(k) for k in config if k != "title"}  # title: the panel's, in this format
+        assert keys <= fields(config_cls), (pid, keys - fields(config_cls))
+        for series in config["paths"]:
+            keys = {_snake(k) for k in series}
+            assert keys <= fields(series_cls), (pid, keys - fields(series_cls))
+        if "xAxisPath" in config:
+            keys = {_snake(k) for k in config["xAxisPath"]}
+            assert keys <= fields(fl.PlotXAxisPath), pid
