@@ -205,12 +205,10 @@ def _publisher(ctx):
     return node, pubs
 
 
-def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(tmp_path):
+def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(ros_context):
     """`ebus live --wait-client` started beside a graph: it subscribes once a client has,
     late clients get the channels, one that leaves costs nothing (the next one is served),
     SIGINT ends it cleanly."""
-    import rclpy
-    from rclpy.context import Context
     from rclpy.experimental import EventsExecutor
 
     from ebus_msgs_py.io import ns_to_stamp
@@ -220,10 +218,8 @@ def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(tmp_path
     live = Ebus("live", "--port", "0", "--wait-client", "--topics", *(t.name for t in topics))
     url = live.url()
     live.wait_for_line("ebus live: waiting for a Foxglove client to subscribe")
-    ctx = Context()
-    rclpy.init(context=ctx)
-    executor = EventsExecutor(context=ctx)
-    node, pubs = _publisher(ctx)
+    executor = EventsExecutor(context=ros_context)  # this test process's own ROS domain
+    node, pubs = _publisher(ros_context)
     executor.add_node(node)
     sent: dict[str, dict[int, object]] = {t.name: {} for t in topics}
     k = [0]
@@ -274,7 +270,6 @@ def test_ebus_live_attaches_to_a_running_graph_and_outlives_its_clients(tmp_path
         executor.remove_node(node)
         node.destroy_node()
         executor.shutdown()
-        rclpy.try_shutdown(context=ctx)
     live.proc.send_signal(signal.SIGINT)
     rc, _ = live.finish(timeout_s=30)
     assert rc == 0, "".join(live.stderr)
