@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Mapping
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -188,29 +189,20 @@ def _run_graph(
             overrides=overrides,
             live=live,
         )
+    sink: Any = nullcontext(out_path)
     if live is not None:  # the recorder writes through to the live server (live.forward)
         from ebus_sim.live.run import live_writer
 
-        with live_writer(live, out_path, metadata) as writer:
-            return run_in_process(
-                scenario,
-                strategy,
-                mode,
-                recorder_factory=lambda ctx: Recorder(
-                    writer, lockstep=mode == "lockstep", context=ctx
-                ),
-                progress=progress,
-                domain_id=domain_id,
-                overrides=overrides,
-            )
-    return run_in_process(
-        scenario,
-        strategy,
-        mode,
-        recorder_factory=lambda ctx: Recorder(
-            out_path, metadata=metadata, lockstep=mode == "lockstep", context=ctx
-        ),
-        progress=progress,
-        domain_id=domain_id,
-        overrides=overrides,
-    )
+        sink = live_writer(live, out_path, metadata)
+    with sink as out:  # the path (the recorder owns the file) or the live writer
+        return run_in_process(
+            scenario,
+            strategy,
+            mode,
+            recorder_factory=lambda ctx: Recorder(
+                out, metadata=metadata, lockstep=mode == "lockstep", context=ctx
+            ),
+            progress=progress,
+            domain_id=domain_id,
+            overrides=overrides,
+        )
