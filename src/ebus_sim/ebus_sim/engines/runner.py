@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Mapping
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,7 @@ def run_scenario(
     progress: bool = False,
     domain_id: int | None = None,  # None: a private domain reserved for this run
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    live: Any = None,  # live.run.LiveOptions: serve the graph run to Foxglove as well
 ) -> RunOutcome:
     """Run one scenario and return its metrics (and the MCAP path when recorded)."""
     scenario, text = load(scenario_ref)
@@ -66,7 +68,16 @@ def run_scenario(
     metadata = _metadata(scenario, text, strategy, mode, overrides)
     try:
         res = _run_graph(
-            scenario, strategy, mode, processes, out_path, metadata, progress, domain_id, overrides
+            scenario,
+            strategy,
+            mode,
+            processes,
+            out_path,
+            metadata,
+            progress,
+            domain_id,
+            overrides,
+            live,
         )
         series = series_from_mcap(out_path)
         metrics = compute_metrics(series)
@@ -159,6 +170,7 @@ def _run_graph(
     progress: bool,
     domain_id: int,
     overrides: Mapping[str, Mapping[str, Any]] | None,
+    live: Any = None,
 ) -> Any:
     """The graph run recorded to ``out_path``, in one process or one process per node."""
     from ebus_sim.engines.domains import isolated_env
@@ -175,15 +187,22 @@ def _run_graph(
             env=isolated_env(domain_id),
             progress=progress,
             overrides=overrides,
+            live=live,
         )
-    return run_in_process(
-        scenario,
-        strategy,
-        mode,
-        recorder_factory=lambda ctx: Recorder(
-            out_path, metadata=metadata, lockstep=mode == "lockstep", context=ctx
-        ),
-        progress=progress,
-        domain_id=domain_id,
-        overrides=overrides,
-    )
+    sink: Any = nullcontext(out_path)
+    if live is not None:  # the recorder writes through to the live server (live.forward)
+        from ebus_sim.live.run import live_writer
+
+        sink = live_writer(live, out_path, metadata)
+    with sink as out:  # the path (the recorder owns the file) or the live writer
+        return run_in_process(
+            scenario,
+            strategy,
+            mode,
+            recorder_factory=lambda ctx: Recorder(
+                out, metadata=metadata, lockstep=mode == "lockstep", context=ctx
+            ),
+            progress=progress,
+            domain_id=domain_id,
+            overrides=overrides,
+        )
