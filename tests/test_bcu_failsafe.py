@@ -2,7 +2,10 @@
 
 The MCU and VCU are stood in for by CanTransmitters of their DBC frames; the BCU's
 CanReceiver does the E2E checks, exactly as in the node and the batch engine (lockstep: the
-bytes of cycle n-1 arrive at t_n). DESIGN: regen request 0 and friction_only within 3 cycles.
+bytes of cycle n-1 arrive at t_n). The receivers' E2E state machine (docs/FAULTS.md) bridges
+isolated bad frames and declares a stream INVALID after ``max_bad_run + 1`` bad slots; the BCU
+then sets the regen request to 0 and runs friction_only in the same cycle, and returns once the
+links were VALID for ``mcu_recovery_s``.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import pytest
 from ebus_bcu.app import BcuApp, BcuIoInputs
 from ebus_bcu.params import load_bcu_params
 from ebus_msgs_py.canbus import CanReceiver, CanTransmitter, FrameFault
+from ebus_msgs_py.e2e import DEFAULT_E2E
 from helpers.frames import brake_demand, mcu_status, regen_allowance, vcu_frames
 from helpers.lockstep import app_lockstep
 
@@ -71,7 +75,7 @@ def first_fallback(outs, start: int) -> int:
     ],
     ids=["frames_stopped", "corrupt_crc"],
 )
-def test_mcu_fault_falls_back_within_three_cycles(fault: FrameFault) -> None:
+def test_mcu_fault_falls_back_after_the_bad_run(fault: FrameFault) -> None:
     outs, status = run([fault])
     before = outs[FAULT_CYCLE - 1]
     # regen blending was active and nothing was flagged before the fault
@@ -82,8 +86,13 @@ def test_mcu_fault_falls_back_within_three_cycles(fault: FrameFault) -> None:
     # FAULT_CYCLE + 1 (lockstep: bytes of cycle n-1 arrive at t_n). Count from there.
     first_bad_rx = FAULT_CYCLE + 1
     n = first_fallback(outs, FAULT_CYCLE)
-    expected = 3 if fault.kind == "frame_drop" else 0  # E2E timeout of 3 missed cycles / bad CRC
+    # corrupt frames count as they arrive, missing slots half a slot late (one cycle later)
+    bad_run = DEFAULT_E2E.max_bad_run
+    expected = bad_run + 1 if fault.kind == "frame_drop" else bad_run
     assert n - first_bad_rx == expected
+    assert expected <= 5  # "within a few cycles" (DESIGN section 5): 50 ms
+    # until then the last good MCU_Status bridged the gap: regen went on
+    assert all(o.motor_torque_request_nm < -100.0 for o in outs[FAULT_CYCLE:n])
     for o in outs[n:]:
         assert o.motor_torque_request_nm == 0.0
         assert o.fault_mcu and o.fallback_active and o.strategy == "friction_only"
@@ -136,3 +145,22 @@ def test_vcu_frames_stopped_drop_regen_and_report_fault_vcu() -> None:
     # VCU_RegenAllowance is a 20 ms frame: its timeout is 3 of its cycles (60 ms)
     assert n - (FAULT_CYCLE + 1) <= 6
     assert outs[n].fault_vcu and not outs[n].fault_mcu
+
+
+def test_isolated_corrupt_mcu_frames_keep_regen_and_are_counted() -> None:
+    """5 % of MCU_Status corrupt (seeded): the stream stays VALID, regen blending goes on,
+    BCU_Status never flags FaultMcu; the receiver counts every corrupt frame."""
+    fault = FrameFault("frame_corrupt", "MCU_Status", 0.05, 11, 0.0, 0.0)
+    app = BcuApp(load_bcu_params(overrides={"strategy": "proposed"}))
+    mcu_tx, vcu_tx, rx = CanTransmitter("MCU", [fault]), CanTransmitter("VCU"), CanReceiver("BCU")
+
+    def sent_at(n: int) -> list[bytes]:
+        return [mcu_tx.cycle(n, MCU_OK), vcu_tx.cycle(n, VCU_OK)]
+
+    outs = [o.law for _, _, o, _ in app_lockstep(app, rx, 400, io_at, sent_at)]
+    assert mcu_tx.corrupted >= 10  # the fault did act
+    assert all(not o.fallback_active and not o.fault_mcu for o in outs[2:])
+    assert all(o.motor_torque_request_nm < -100.0 for o in outs[30:])
+    # every corrupt frame counted once (the last cycle's frame is never read)
+    assert mcu_tx.corrupted - 1 <= rx["MCU_Status"].stream.errors <= mcu_tx.corrupted
+    assert rx["MCU_Status"].stream.lost == 0

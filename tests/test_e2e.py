@@ -1,4 +1,6 @@
-"""E2E protection: CRC-8 SAE J1850, alive counter, timeout; and the bus helpers built on it."""
+"""E2E protection: CRC-8 SAE J1850, alive counter, timeout; and the bus helpers built on it.
+
+The receive state machine itself (window, thresholds, recovery) has tests/test_e2e_state.py."""
 
 from __future__ import annotations
 
@@ -6,7 +8,7 @@ import pytest
 
 from ebus_msgs_py.can import matrix, unpack_can_frames
 from ebus_msgs_py.canbus import CanReceiver, CanTransmitter, FrameFault
-from ebus_msgs_py.e2e import E2EStatus, crc8_j1850
+from ebus_msgs_py.e2e import DEFAULT_E2E, E2EState, E2EStatus, crc8_j1850
 from ebus_msgs_py.topics import CYCLE_NS
 from helpers.frames import mcu_status
 
@@ -84,21 +86,30 @@ def run_bus(faults, cycles=50):
 
 def test_bus_helpers_clean_and_quantised():
     _, rx, statuses = run_bus([])
+    # VALID from the first good frame (min_ok_init 1), for good
     assert all(s is E2EStatus.OK for s in statuses)
     assert rx[NAME].values["ActualTorque"] == -812.0
+    assert rx[NAME].errors == 0
 
 
-def test_bus_helpers_drop_all_times_out_after_three_cycles():
-    tx, _, statuses = run_bus([FrameFault("frame_drop", NAME, 1.0, at_s=0.2)])
-    first_bad = next(i for i, s in enumerate(statuses) if not s.valid)
+def test_bus_helpers_drop_all_times_out_after_the_bad_run():
+    tx, rx, statuses = run_bus([FrameFault("frame_drop", NAME, 1.0, at_s=0.2)])
+    first_bad = next(i for i, s in enumerate(statuses) if i > 5 and not s.valid)
     assert statuses[first_bad] is E2EStatus.TIMEOUT
-    assert 20 <= first_bad <= 23  # dropped from cycle 20, invalid once 3 cycles are missed
+    # the frame of cycle 19 is read in loop cycle 19 (at t = 20 cycles); from then on one slot
+    # a cycle is missing, each counted half a slot late (so one poll later): INVALID at the
+    # (max_bad_run + 1)-th missing slot, bridged by the last good values until then
+    assert first_bad == 19 + DEFAULT_E2E.max_bad_run + 2
+    assert all(s.valid for s in statuses[2:first_bad])
     assert tx.dropped == 30
+    assert rx[NAME].state is E2EState.INVALID
 
 
 def test_bus_helpers_corrupt_is_caught_by_crc():
     _, rx, statuses = run_bus([FrameFault("frame_corrupt", "all", 1.0, seed=3)])
-    assert all(s is E2EStatus.BAD_CRC for s in statuses)
+    assert not any(s.valid for s in statuses)
+    # INIT -> INVALID once more than max_error_init corrupt frames came in
+    assert all(s is E2EStatus.BAD_CRC for s in statuses[DEFAULT_E2E.max_error_init :])
     assert rx[NAME].values is None  # never acted on
 
 

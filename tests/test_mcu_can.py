@@ -24,9 +24,15 @@ from ebus_mcu.mcu import (
     step,
     zero_torque_deadline_s,
 )
-from ebus_msgs_py.can import load_database, matrix, pack_can_frame
+from ebus_msgs_py.can import (
+    load_database,
+    matrix,
+    pack_can_frame,
+    pack_can_frames,
+    unpack_can_frames,
+)
 from ebus_msgs_py.canbus import CanReceiver, CanTransmitter, FrameFault
-from ebus_msgs_py.e2e import protect
+from ebus_msgs_py.e2e import DEFAULT_E2E, protect
 from ebus_msgs_py.topics import CYCLE_NS, CYCLE_S
 from helpers.frames import bcu_frames, bcu_status, bms_status, torque_request
 
@@ -91,9 +97,11 @@ def cycles_until_zero(bench: Bench, feed, limit: int = 100) -> tuple[int, int]:
 
 
 def test_documented_deadline_value():
-    # 30 ms timeout (3 missed 10 ms cycles), one cycle to see it, ramp from full torque
+    # the E2E state machine sees a silent stream INVALID 5.5 slots after the last good frame
+    # (max_bad_run 4 + 1 missing slots, each half a slot late): the 6th cycle; then the ramp
     ramp = math.ceil(P.max_torque_nm / (P.fault_ramp_nm_per_s * P.cycle_s)) * P.cycle_s
-    assert zero_torque_deadline_s(P) == pytest.approx(0.03 + 0.01 + ramp)
+    assert DEFAULT_E2E.invalid_after_s(CYCLE_S) == pytest.approx(0.055)
+    assert zero_torque_deadline_s(P) == pytest.approx(0.06 + ramp)
     assert zero_torque_deadline_s(P) <= 0.15  # the BCU fallback budget: a few cycles
 
 
@@ -123,10 +131,29 @@ def test_corrupt_requests_torque_zero_within_ramp():
     k, flags = cycles_until_zero(bench, lambda b: b.cycle(-P.max_torque_nm))
     assert flags & FAULT_REQUEST_E2E
     assert bench.bcu.corrupted > 0
-    # detected in the first cycle a corrupt frame is read; the ramp is the rest
-    timeout_s = matrix().frame(REQUEST_FRAME).timeout_s()
-    assert (k - 1) * CYCLE_S <= zero_torque_deadline_s(P) - timeout_s + 1e-9
+    # corrupt frames are seen as they arrive (no half-slot wait): INVALID at the
+    # (max_bad_run + 1)-th in a row, one cycle sooner than a silence; the ramp is the rest
+    assert (k - 1) * CYCLE_S <= zero_torque_deadline_s(P) - CYCLE_S + 1e-9
     assert bench.rx[REQUEST_FRAME].errors > 0
+    assert bench.rx[REQUEST_FRAME].status.name == "BAD_CRC"
+
+
+def test_isolated_corrupt_requests_are_bridged_and_counted():
+    """One request in four corrupt: the stream stays VALID, the torque is held, no fault."""
+    bench = Bench()
+    settle(bench, -1500.0)
+    outs = []
+    for n in range(40):
+        if n % 4 == 0:
+            good = bench.bcu.cycle(bench.n, bcu_values(-1500.0))
+            frames = list(unpack_can_frames(good))
+            bad = [(fid, bytes([d[0] ^ 0x5A]) + d[1:]) for fid, d in frames]
+            outs.append(bench.cycle(None, raw=pack_can_frames(bad)))
+        else:
+            outs.append(bench.cycle(-1500.0))
+    assert all(o.fault_flags == 0 for o in outs)
+    assert all(o.torque_cmd_nm == -1500.0 for o in outs)
+    assert bench.rx[REQUEST_FRAME].stream.errors == 10
 
 
 def test_recovers_after_the_fault_clears():

@@ -89,7 +89,7 @@ bcu:
     bias_adapt_tau_s: 0.3                   # assumed: learns the T_steady error in ~0.3 s
     gma_rate_nm_per_s: 10000.0              # assumed: yaw-moment build-up delay, ~2.4 bar/s of front left/right difference (split mu 50 km/h: yaw 0.10 rad/s, z 0.48; uniform roads unchanged)
     # --- fail-safe
-    mcu_recovery_s: 1.0                     # assumed: 100 valid MCU_Status frames before regen returns
+    mcu_recovery_s: 0.1                     # assumed: 10 cycles with both links VALID again (after the E2E state machine's own run of 5 good frames) before the strategy and its regen return, in ABS too (docs/FAULTS.md)
     # --- ABS warning signal (UN R13 Annex 13 para 4.1, docs/R13.md; ebus_bcu/stages/warning.py)
     warning_sensor_signal_mps: 1.0          # assumed: ~3.6 km/h, a passive (inductive) sensor's signal is usable above a few km/h; R13 4.1.1 wants sensor anomalies found by 10 km/h (15 km/h for a wheel that does not turn)
     warning_sensor_check_s: 0.1             # assumed: 10 cycles of a plausible signal from every sensor (well above the 50 ms the stuck check needs)

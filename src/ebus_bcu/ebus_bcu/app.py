@@ -130,6 +130,7 @@ class BcuApp:
         o = self.last
         return {
             "fallback_active": float(o.fallback_active) if o else 0.0,
+            "fallback_entries": self.state.supervisor.entries,  # after start-up (supervise.py)
             "fault_sensor_mask": float(o.fault_sensor_mask) if o else 0.0,
             "mass_estimate_kg": o.mass_estimate_kg if o else self.params.mass_initial_kg,
             "accel_offset_mps2": self.state.estimator.accel_offset_mps2,

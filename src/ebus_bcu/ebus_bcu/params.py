@@ -210,7 +210,7 @@ class BcuParams:
     )
     # --- fail-safe
     mcu_recovery_s: float = _p(
-        "valid MCU status needed to leave the fallback (outside ABS)", 0.0, 100.0
+        "time both CAN links must be valid again to leave the fallback (in ABS too)", 0.0, 100.0
     )
     # --- ABS warning signal (UN R13 Annex 13 para 4.1; stages/warning.py)
     warning_sensor_signal_mps: float = _p(

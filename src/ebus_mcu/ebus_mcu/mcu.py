@@ -26,9 +26,12 @@ Limits applied every cycle, in this order:
 4. Torque rate limit ``torque_rate_nm_per_s`` while the request is valid.
 
 Lost or invalid request: the command ramps to zero at ``fault_ramp_nm_per_s`` (never a stale
-value is held). The documented bound (`zero_torque_deadline_s`): after the last good frame the
-command is zero within the receiver timeout (3 missed cycles, DBC), one cycle to see it, and the
-ramp from full torque; a corrupt frame is seen in the very cycle it arrives.
+value is held beyond the E2E state machine's bridge). The receiver's E2E state machine
+(ebus_msgs_py.e2e, docs/FAULTS.md) tolerates an isolated lost or corrupt request: the last good
+request stands in for it, as for a VALID stream. A sustained loss or corruption makes the stream
+INVALID after ``max_bad_run + 1`` bad slots; the documented bound (`zero_torque_deadline_s`):
+after the last good frame the command is zero within that detection time (rounded up to a
+cycle) and the ramp from full torque.
 
 FaultFlags (DBC comment of MCU_Status): bit0 request timeout (or none received yet), bit1 request
 E2E error (CRC, repeated or skipped counter), bit2 request out of range, bit3 BMS frame invalid
@@ -45,7 +48,7 @@ from typing import Any
 
 from ebus_msgs_py import params as _params
 from ebus_msgs_py.can import matrix
-from ebus_msgs_py.e2e import E2EStatus
+from ebus_msgs_py.e2e import DEFAULT_E2E, E2EParams, E2EStatus
 from ebus_msgs_py.params import ParameterError, param
 
 REQUEST_FRAME = "BCU_MotorTorqueRequest"
@@ -206,15 +209,17 @@ def torque_limits(
     return drive, regen
 
 
-def zero_torque_deadline_s(params: McuParams, missed_cycles: int = 3) -> float:
+def zero_torque_deadline_s(params: McuParams, e2e: E2EParams = DEFAULT_E2E) -> float:
     """Bound on the time from the last good request frame to a zero torque command.
 
-    The receiver flags a timeout after ``missed_cycles`` request cycles (DBC), the MCU sees it at
-    its next cycle, and the ramp from full torque takes ``max_torque_nm / fault_ramp_nm_per_s``.
+    The receiver's state machine sees a silent or corrupt request stream INVALID
+    `E2EParams.invalid_after_s` after the last good frame (the first cycle from then on), and
+    the ramp from full torque takes ``max_torque_nm / fault_ramp_nm_per_s``.
     """
     spec = matrix().frame(REQUEST_FRAME)
+    seen_cycles = math.ceil(e2e.invalid_after_s(spec.cycle_time_s) / params.cycle_s - 1e-9)
     ramp_cycles = math.ceil(params.max_torque_nm / (params.fault_ramp_nm_per_s * params.cycle_s))
-    return spec.timeout_s(missed_cycles) + params.cycle_s * (1 + ramp_cycles)
+    return params.cycle_s * (seen_cycles + ramp_cycles)
 
 
 def request_out_of_range(request: Mapping[str, float]) -> list[str]:

@@ -24,7 +24,7 @@ from ebus_msgs_py.can import (
     unpack_can_frames,
 )
 from ebus_msgs_py.constants import CYCLE_NS, CYCLE_S
-from ebus_msgs_py.e2e import E2EChecker, E2EStatus
+from ebus_msgs_py.e2e import DEFAULT_E2E, E2EChecker, E2EParams, E2EState, E2EStatus, E2EStream
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,9 @@ class FrameFault:
 
     kind: ``frame_drop`` (lose the frame with ``probability``), ``frame_corrupt`` (flip one payload
     bit with ``probability``; the E2E CRC then fails), ``frame_delay`` (deliver ``delay_s`` late).
-    ``frame`` is a frame name or ``all``. ``at_s`` is when the fault starts (default 0).
+    ``frame`` is a frame name or ``all``. ``at_s`` is when the fault starts (default 0),
+    ``duration_s`` how long it lasts (None: to the end; ``frame_drop`` of ``all`` with
+    probability 1 for 0.1 s is a 100 ms bus outage).
     """
 
     kind: str
@@ -42,9 +44,16 @@ class FrameFault:
     seed: int = 0
     delay_s: float = 0.0
     at_s: float = 0.0
+    duration_s: float | None = None
 
     def applies_to(self, name: str) -> bool:
         return self.frame in ("all", name)
+
+    def active(self, t_s: float) -> bool:
+        """Whether the fault acts on a frame sent at ``t_s`` (half-open [at_s, at_s + d))."""
+        if t_s < self.at_s:
+            return False
+        return self.duration_s is None or t_s < self.at_s + self.duration_s - 1e-9
 
 
 def due(spec: FrameSpec, cycle: int) -> bool:
@@ -75,7 +84,9 @@ class CanTransmitter:
         for i, fault in enumerate(self.faults):
             if fault.frame != "all" and fault.frame not in names:
                 raise ValueError(f"fault {fault.kind}: {self.sender} does not send {fault.frame!r}")
-            self._rngs[i] = random.Random(fault.seed)
+            # one stream of draws per fault and sender: "all" frames of every sender fail
+            # independently, not in the same cycles (str seeds are deterministic)
+            self._rngs[i] = random.Random(f"{fault.seed}:{self.sender}")
         # (spec, every how many cycles it is due) per frame: `due`, computed once
         self._schedule = tuple((f, max(1, round(f.cycle_time_s / CYCLE_S))) for f in self.frames)
 
@@ -112,7 +123,7 @@ class CanTransmitter:
 
     def _apply_faults(self, spec: FrameSpec, data: bytes, cycle: int, t_s: float) -> bytes | None:
         for i, fault in enumerate(self.faults):
-            if not fault.applies_to(spec.name) or t_s < fault.at_s:
+            if not fault.applies_to(spec.name) or not fault.active(t_s):
                 continue
             rng = self._rngs[i]
             if fault.kind == "frame_drop" and rng.random() < fault.probability:
@@ -133,34 +144,54 @@ class CanTransmitter:
 
 @dataclass
 class RxFrame:
-    """Latest state of one received frame."""
+    """Latest state of one received frame stream: the last good values and the E2E stream
+    state (`ebus_msgs_py.e2e.E2EStream`). ``status`` is OK while the stream is VALID (the
+    values may then be up to ``max_bad_run`` slots old: an isolated lost or corrupt frame is
+    bridged), else why not (NO_DATA, TIMEOUT, BAD_CRC, REPEATED, SKIPPED)."""
 
     spec: FrameSpec
-    checker: E2EChecker
+    stream: E2EStream
     values: dict[str, float] | None = None  # last values that passed E2E
-    status: E2EStatus = E2EStatus.NO_DATA
-    errors: int = 0
+    last_verdict: E2EStatus = E2EStatus.NO_DATA  # of the last frame received
+
+    @property
+    def checker(self) -> E2EChecker:
+        return self.stream.checker
+
+    @property
+    def status(self) -> E2EStatus:
+        return self.stream.status
+
+    @property
+    def state(self) -> E2EState:
+        return self.stream.state
 
     @property
     def valid(self) -> bool:
-        return self.status is E2EStatus.OK
+        return self.stream.state is E2EState.VALID
+
+    @property
+    def errors(self) -> int:
+        """Corrupt or out-of-sequence frames, and slots without a frame, since the start."""
+        return self.stream.errors + self.stream.lost
 
 
 @dataclass
 class CanReceiver:
-    """The receive side of one DBC node: E2E-checked latest values of every frame it listens to."""
+    """The receive side of one DBC node: E2E-checked latest values of every frame it listens to,
+    each behind its E2E state machine with ``e2e`` thresholds."""
 
     receiver: str
     can: CanMatrix = field(default_factory=matrix)
-    missed_cycles: int = 3
-    max_counter_gap: int = 1
+    e2e: E2EParams = DEFAULT_E2E
     unknown: int = 0
 
     def __post_init__(self) -> None:
-        self.frames: dict[str, RxFrame] = {
-            f.name: RxFrame(f, self.can.checker(f.name, self.missed_cycles, self.max_counter_gap))
-            for f in self.can.received_by(self.receiver)
-        }
+        self.frames: dict[str, RxFrame] = {}
+        for f in self.can.received_by(self.receiver):
+            checker = self.can.checker(f.name, max_counter_gap=self.e2e.max_counter_gap)
+            slot_ns = round(f.cycle_time_s * 1e9)
+            self.frames[f.name] = RxFrame(f, E2EStream(checker, slot_ns, self.e2e))
         self._by_id = {rx.spec.frame_id: rx for rx in self.frames.values()}
 
     def senders(self) -> tuple[str, ...]:
@@ -178,23 +209,16 @@ class CanReceiver:
             rx = by_id.get(frame_id)
             if rx is None:
                 continue  # a frame this node does not listen to: normal on a shared bus
-            verdict = rx.checker.check(data, now_ns)
-            if verdict is E2EStatus.OK:
-                try:
-                    rx.values = decode(frame_id, data)[1]
-                except (CanDecodeError, ValueError):
-                    verdict = rx.checker.status = E2EStatus.BAD_CRC
-            if verdict is not E2EStatus.OK:
-                rx.errors += 1
-            rx.status = verdict
+            verdict, decoded = rx.stream.frame(data, now_ns, lambda d, i=frame_id: decode(i, d))
+            rx.last_verdict = verdict
+            if decoded is not None:
+                rx.values = decoded[1]
 
     def poll(self, now_ns: int) -> None:
-        """Update timeouts at ``now_ns`` (call once per cycle before reading)."""
+        """Count the frame slots that passed without a frame up to ``now_ns`` (call once per
+        cycle before reading)."""
         for rx in self.frames.values():
-            status = rx.checker.poll(now_ns)
-            if status is E2EStatus.TIMEOUT and rx.status is not E2EStatus.TIMEOUT:
-                rx.errors += 1
-            rx.status = status
+            rx.stream.poll(now_ns)
 
     def __getitem__(self, name: str) -> RxFrame:
         return self.frames[name]

@@ -12,8 +12,10 @@ too; this base only does ROS around it:
   ``wait_for_graph`` / ``expect_recorders`` (the graph runner's start-up);
 - subscriptions to the /io inputs and to the CAN topics of every sender the ECU listens to
   (from the DBC), publishers of the /io outputs and the ECU's CAN topic;
-- /diagnostics every 100 cycles: the runtime's counters, rejected inputs, deadline misses,
-  jitter.
+- /diagnostics every 100 cycles and in the cycle the runtime's announcement changes (a
+  fallback, an INVALID CAN stream, a recovery: `EcuRuntime.diagnostics_due`): the runtime's
+  counters (E2E state and counts per received frame), rejected inputs, deadline misses, jitter;
+  level and message say what is degraded.
 
 A subclass names its DBC node, its /io inputs and outputs, and implements ``create_app``
 (declare the calibration with ``ebus_msgs_py.ros_params.declare_params`` and return the app
@@ -35,13 +37,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from ebus_msgs_py.ecu_runtime import EcuRuntime, parse_frame_faults
+from ebus_msgs_py.ecu_runtime import DIAG_EVERY_CYCLES, EcuRuntime, parse_frame_faults
 from ebus_msgs_py.io import InputError, can_cycle_message, ns_to_stamp, stamp_to_ns
 from ebus_msgs_py.lockstep import CycleGate
 from ebus_msgs_py.run_params import ECU_RUN_PARAMS, MODES, RunParam, check_choice
 from ebus_msgs_py.topics import CYCLE_NS, CYCLE_S, DIAGNOSTICS, Topic, can_topic_of
 
 __all__ = [
+    "DIAG_EVERY_CYCLES",
     "MODES",
     "EcuNode",
     "cycle_of_stamp",
@@ -50,7 +53,6 @@ __all__ = [
     "node_diagnostic_values",
     "parse_frame_faults",
 ]
-DIAG_EVERY_CYCLES = 100
 NODE_COUNTERS = ("rejected_inputs", "deadline_misses")  # the node's own, next to the runtime's
 START_TIMEOUT_S = 30.0  # wait_for_graph: start anyway (with a warning) after this long
 
@@ -87,8 +89,8 @@ def diagnostics_message(
     st = DiagnosticStatus()
     st.name = node_name
     st.hardware_id = runtime.dbc_node
-    st.level = DiagnosticStatus.OK
-    st.message = "dead (node_stop)" if runtime.dead(t_ns) else "running"
+    level, st.message = runtime.announcement(t_ns)
+    st.level = bytes([level])
     st.values = [KeyValue(key=k, value=f"{v:g}") for k, v in values.items()]
     arr.status = [st]
     return arr
@@ -276,7 +278,7 @@ class EcuNode(Node):
             self.io_pubs[name].publish(msg)
         self.can_pub.publish(can_cycle_message(data))
         self.cycle = n + 1
-        if n % DIAG_EVERY_CYCLES == 0:
+        if self.runtime.diagnostics_due(n, t_ns):
             self._publish_diagnostics(t_ns)
 
     def stop(self) -> None:

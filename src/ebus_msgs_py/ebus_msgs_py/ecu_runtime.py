@@ -26,6 +26,10 @@ from typing import Any
 
 from ebus_msgs_py.can import CanEncodeError
 from ebus_msgs_py.canbus import CanReceiver, CanTransmitter, FrameFault
+from ebus_msgs_py.e2e import E2EState
+
+DIAG_EVERY_CYCLES = 100  # /diagnostics period (1 s), and at once when the announcement changes
+DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
 
 
 def parse_frame_faults(text: str) -> list[FrameFault]:
@@ -63,6 +67,7 @@ class EcuRuntime:
         self.tx = CanTransmitter(dbc_node, list(frame_faults))
         self.senders: tuple[str, ...] = self.rx.senders()
         self.counters = {"cycles": 0, "encode_errors": 0}
+        self._announced: tuple[int, str] | None = None
 
     def receive(self, buf: bytes | bytearray | Iterable[int], t_ns: int) -> None:
         """One bus-cycle message of a sender this ECU listens to, received at ``t_ns``."""
@@ -95,10 +100,41 @@ class EcuRuntime:
         self.counters["cycles"] += 1
         return outputs, data
 
+    def announcement(self, t_ns: int) -> tuple[int, str]:
+        """(level, message) of this ECU's /diagnostics status at ``t_ns``: level 0 OK
+        ("running"), 1 WARN (a received stream INVALID, or the app in its fallback: the BCU's
+        friction-only fallback after start-up), 2 ERROR ("dead (node_stop)")."""
+        if self.dead(t_ns):
+            return DIAG_ERROR, "dead (node_stop)"
+        problems = [
+            f"{name} invalid ({rx.stream.reason.value})"
+            for name, rx in self.rx.frames.items()
+            if rx.stream.state is E2EState.INVALID
+        ]
+        app = self.app.counters() if hasattr(self.app, "counters") else {}
+        if app.get("fallback_active") and app.get("fallback_entries", 0) > 0:
+            problems.insert(0, "fallback: friction_only ABS, no regen")
+        if problems:
+            return DIAG_WARN, "; ".join(problems)
+        return DIAG_OK, "running"
+
+    def diagnostics_due(self, n: int, t_ns: int) -> bool:
+        """Whether cycle ``n`` publishes /diagnostics: every ``DIAG_EVERY_CYCLES`` cycles and
+        in the cycle the announcement changes (a fallback or an INVALID stream is announced
+        at once, and so is the recovery). Call once per cycle, after `cycle`."""
+        now = self.announcement(t_ns)
+        changed = self._announced is not None and now != self._announced
+        self._announced = now
+        return changed or n % DIAG_EVERY_CYCLES == 0
+
     def diagnostic_values(self) -> dict[str, float]:
         """Counters of the runtime, the receivers, the wire faults and the app."""
         values: dict[str, float] = dict(self.counters)
         for name, rxf in self.rx.frames.items():
-            values[f"e2e_errors.{name}"] = rxf.errors
+            st = rxf.stream
+            values[f"e2e_errors.{name}"] = st.errors  # corrupt or out-of-sequence frames
+            values[f"e2e_lost.{name}"] = st.lost  # frame slots without a (new) frame
+            values[f"e2e_state.{name}"] = int(st.state)  # 0 nodata 1 init 2 valid 3 invalid
+            values[f"e2e_invalid.{name}"] = st.invalid_entries  # times the stream went INVALID
         values["frames_dropped_by_fault"] = self.tx.dropped
         return values | self.app.counters()

@@ -1,11 +1,16 @@
 """Supervision stage of the BCU step: MCU / CAN faults, the friction-only fallback, and the
 motor shaft torque the strategy may request this cycle.
 
-An MCU status that is missing, stale or corrupt (``mcu_valid`` False, from the E2E checker) or
-reports a request fault (FaultFlags bits 0-2), or a VCU frame that is invalid, sets the regen
-request to 0 and switches to ``friction_only`` in the same cycle (so within the E2E timeout of 3
-cycles); ``no_abs`` stays ``no_abs``. Leaving the fallback needs ``mcu_recovery_s`` of valid
-frames and no wheel in ABS. Until both links were valid once, start-up is not waited for.
+The links are judged by the receivers' E2E state machines (ebus_msgs_py.e2e.E2EStream,
+docs/FAULTS.md): an isolated lost or corrupt frame leaves its stream VALID (the last good values
+bridge it, regen goes on); a sustained loss or corruption makes it INVALID. An MCU_Status stream
+that is not VALID (``mcu_valid`` False) or reports a request fault (FaultFlags bits 0-2: the MCU
+lost or refused our requests), or a VCU stream that is not VALID, sets the regen request to 0
+and switches to ``friction_only`` in the same cycle; ``no_abs`` stays ``no_abs``. The fallback
+is announced on BCU_Status (FallbackActive, FaultMcu, FaultVcu) and /diagnostics. It ends by
+itself once the links have been VALID again for ``mcu_recovery_s``, in ABS too (the strategy
+resumes with its memory: regen is dropped only while its inputs are untrustworthy). Until both
+links were valid once, start-up is not waited for.
 
 Shaft torque sign: + drives, - regenerative braking.
 """
@@ -32,6 +37,7 @@ class SupervisorState:
     fallback: bool = False
     mcu_ok_s: float = 0.0  # time the links have been valid without a break
     links_seen: bool = False  # MCU and VCU were valid at least once (start-up is not a fault)
+    entries: int = 0  # times the fallback began after start-up
 
 
 @dataclass(frozen=True)
@@ -59,7 +65,8 @@ def shaft_limits(inp: BcuInputs, regen_ok: bool) -> tuple[float, float]:
 def supervise(
     state: SupervisorState, inp: BcuInputs, abs_was_active: bool, p: BcuParams
 ) -> tuple[SupervisorState, Supervision]:
-    """One cycle; ``abs_was_active``: any wheel in ABS last cycle (blocks leaving the fallback)."""
+    """One cycle; ``abs_was_active``: any wheel in ABS last cycle (kept for the interface: the
+    fallback may end in ABS since the E2E state machine judges the links)."""
     fault_mcu = (not inp.mcu_valid) or bool(int(inp.mcu_fault_flags) & MCU_REQUEST_FAULT_BITS)
     fault_vcu = not (inp.vcu_demand_valid and inp.regen_allowance_valid)
     faulty = fault_mcu or fault_vcu
@@ -67,8 +74,9 @@ def supervise(
     links_seen = state.links_seen or not faulty
     fallback = state.fallback or faulty
     recovered = mcu_ok_s >= p.mcu_recovery_s or not state.links_seen
-    if fallback and not faulty and recovered and not abs_was_active:
+    if fallback and not faulty and recovered:
         fallback = False
+    entries = state.entries + int(fallback and not state.fallback and state.links_seen)
     strategy = p.strategy
     if fallback and strategy != NoAbs.name:
         strategy = FALLBACK_STRATEGY
@@ -77,4 +85,4 @@ def supervise(
     if fallback:
         shaft_lo, shaft_hi = 0.0, 0.0
     verdict = Supervision(fault_mcu, fault_vcu, fallback, strategy, shaft_lo, shaft_hi)
-    return SupervisorState(fallback, mcu_ok_s, links_seen), verdict
+    return SupervisorState(fallback, mcu_ok_s, links_seen, entries), verdict

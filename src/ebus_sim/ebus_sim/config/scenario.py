@@ -89,6 +89,7 @@ class FrameDrop(_Strict):
     probability: float = Field(1.0, ge=0, le=1)
     seed: int = 0
     at_s: float = Field(0.0, ge=0)
+    duration_s: float | None = Field(None, gt=0, le=120)  # None: to the end of the run
 
 
 class FrameDelay(_Strict):
@@ -104,6 +105,7 @@ class FrameCorrupt(_Strict):
     probability: float = Field(1.0, ge=0, le=1)
     seed: int = 0
     at_s: float = Field(0.0, ge=0)
+    duration_s: float | None = Field(None, gt=0, le=120)  # None: to the end of the run
 
 
 class SensorStuck(_Strict):

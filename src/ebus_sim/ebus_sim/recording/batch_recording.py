@@ -7,7 +7,8 @@ own functions and serialised with rclpy's serialize_message (no context, no DDS)
 - the plant: /clock, the /io sensor lines, the ground truth (ebus_plant.wire) and the BMS's CAN
   cycle n;
 - every ECU (bcu, mcu, vcu, as the graph runner names the nodes): its /io outputs (the node
-  class's static ``io_messages``), its CAN cycle n, and every DIAG_EVERY_CYCLES cycles its
+  class's static ``io_messages``), its CAN cycle n, and (as the node: every DIAG_EVERY_CYCLES
+  cycles and when its announcement changes, `EcuRuntime.diagnostics_due`) its
   /diagnostics (ebus_msgs_py.ecu_node.diagnostics_message).
 
 Log times are the lockstep recorder's (recording.recorder): the header stamp t_n for stamped
@@ -35,7 +36,6 @@ from rclpy.serialization import serialize_message
 from ebus_bcu.bcu_node import BcuNode
 from ebus_mcu.mcu_node import McuNode
 from ebus_msgs_py.ecu_node import (
-    DIAG_EVERY_CYCLES,
     NODE_COUNTERS,
     diagnostics_message,
     node_diagnostic_values,
@@ -87,7 +87,7 @@ class BatchRecording:
                 self._write(topic_name, msg, t_ns)
             can = can_topic_of(runtime.dbc_node).name
             self._write(can, can_cycle_message(bus[runtime.dbc_node]), t_ns)
-            if n % DIAG_EVERY_CYCLES == 0:
+            if runtime.diagnostics_due(n, t_ns):
                 values = node_diagnostic_values(runtime, self._node_counters, 0.0)
                 self._write(
                     DIAGNOSTICS.name, diagnostics_message(t_ns, name, runtime, values), t_ns
