@@ -139,9 +139,23 @@ def test_export_of_a_truncated_recording(recorded, tmp_path):
     data = path.read_bytes()
     cut.write_bytes(data[: len(data) * 2 // 3])
     report = export_can(cut, tmp_path / "cut.log")
-    assert "truncated" in report.source
+    assert "truncated" in report.source and report.truncated
     frames = list(can.LogReader(str(tmp_path / "cut.log")))
-    assert len(frames) == report.frames <= len(sent)
+    assert 0 < len(frames) == report.frames <= len(sent)
+
+
+def test_cli_export_of_a_truncated_recording_exits_3(recorded, tmp_path, capsys):
+    from ebus_sim.cli import main
+
+    path, sent = recorded
+    cut = tmp_path / "cut.mcap"
+    data = path.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    out = tmp_path / "cut.asc"
+    assert main(["export-can", str(cut), "--out", str(out)]) == 3  # layout.EXIT_TRUNCATED
+    err = capsys.readouterr().err
+    assert f"{cut}: truncated or damaged at byte" in err
+    assert 0 < len(list(can.LogReader(str(out)))) <= len(sent)
 
 
 def test_cli_export(recorded, tmp_path, capsys):

@@ -1,9 +1,9 @@
-"""The recorder loses nothing, stamps with simulated time, and leaves a readable file on SIGTERM
-(complete) and on SIGKILL (up to the last complete chunk)."""
+"""The recorder loses nothing, stamps with simulated time, and leaves a complete file (summary and
+index) on SIGTERM and SIGINT. SIGKILL (at most the open chunk lost, against what was published)
+and a full disk: tests/test_recorder_durability.py."""
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -14,7 +14,7 @@ import pytest
 from rclpy.duration import Duration
 
 from ebus_msgs_py import topics as T
-from ebus_sim.recording.reader import ebus_metadata, read_messages, read_report
+from ebus_sim.recording.reader import ebus_metadata, read_messages
 from ebus_sim.recording.recorder import CLOCK_WAIT_S, Recorder
 from helpers.synth import sample_message
 
@@ -215,52 +215,19 @@ def test_record_cli_stop_signal_closes_the_file_with_every_message(
     msgs, rep = read_messages(out)
     assert rep.complete
     assert rep.counts == {row.name: n for row in CLI_ROWS}
+    # a complete file: summary with statistics and a chunk index an indexed reader uses
+    from mcap.reader import make_reader
+
+    with open(out, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count == n * len(CLI_ROWS)
+    indexed = {
+        summary.channels[c].topic for ci in summary.chunk_indexes for c in ci.message_index_offsets
+    }
+    assert indexed == {row.name for row in CLI_ROWS}  # every topic's messages are indexed
     wheels = [m.log_time_ns for m in msgs[T.PLANT_WHEELS.name]]
     assert wheels == [t_of(i) for i in range(n)]
-
-
-def test_record_cli_sigkill_leaves_the_complete_chunks_readable(executor, spin, talker, tmp_path):
-    n = 2000
-    out = tmp_path / "killed.mcap"
-    proc = start_recorder(out, CLI_ROWS)
-    try:
-        pubs = make_publishers(talker, CLI_ROWS)
-        wait_matched(executor, spin, pubs, proc)
-        for start in range(0, n, BATCH):
-            publish_acked(pubs, CLI_ROWS, start, BATCH)
-        # the recorder writes chunks as they fill: wait until a good part of every topic is on
-        # disk (without a /clock, CAN waits up to CLOCK_WAIT_S for one before it is written)
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-            if read_report(out).messages >= n and all(
-                read_messages(out)[0].get(r.name) for r in CLI_ROWS
-            ):
-                break
-        on_disk = read_report(out).messages
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert on_disk > 0
-    msgs, rep = read_messages(out)
-    assert rep.truncated  # no footer: the process never closed the file
-    assert on_disk <= rep.messages <= n * len(CLI_ROWS)
-    for row in CLI_ROWS:  # each topic is a prefix of what was published, intact
-        got = msgs[row.name]
-        assert got
-        if row == T.CAN_BCU:  # unstamped, no /clock: logged at receive time, compare content
-            assert [bytes(m.decoded.data) for m in got] == [
-                bytes(sample_message(row, t_of(i), i).data) for i in range(len(got))
-            ]
-        else:
-            assert [m.log_time_ns for m in got] == [t_of(i) for i in range(len(got))]
-    assert [list(m.decoded.velocity) for m in msgs[T.PLANT_WHEELS.name]] == [
-        list(sample_message(T.PLANT_WHEELS, t_of(i), i).velocity)
-        for i in range(len(msgs[T.PLANT_WHEELS.name]))
-    ]
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:

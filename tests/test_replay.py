@@ -151,8 +151,11 @@ def test_cli_replays_a_cut_file_with_a_warning_and_refuses_bad_input(recording, 
     data = recording.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
     res = run_cli(str(cut), "--rate", "100", "--match-timeout", "0.5")
-    assert res.returncode == 0, res.stderr
+    # replayed what was readable, said where the file ends, exit 3 (layout.EXIT_TRUNCATED)
+    assert res.returncode == 3, res.stderr
     assert "truncated" in res.stderr and "published" in res.stderr
+    assert f"{cut}: truncated or damaged at byte" in res.stderr
+    assert "Traceback" not in res.stderr
 
     magic_only = tmp_path / "magic.mcap"
     magic_only.write_bytes(data[:8])

@@ -145,3 +145,19 @@ def test_report_flags_a_cut_recording(recordings, tmp_path):
     res = write_report([cut], tmp_path / "r")
     md = res.markdown.read_text()
     assert "TRUNCATED" in md and "| cut |" in md
+
+
+def test_report_cli_on_a_cut_recording_says_where_it_ends_and_exits_3(recordings, tmp_path, capsys):
+    from ebus_sim.cli import main
+
+    cut = tmp_path / "cut.mcap"
+    data = recordings[0].read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    out = tmp_path / "r"
+    assert main(["report", str(cut), "--out", str(out)]) == 3  # layout.EXIT_TRUNCATED
+    err = capsys.readouterr().err
+    assert f"{cut}: truncated or damaged at byte" in err
+    # what was readable was used: the report and the run's metrics exist
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["cut"]["stopping_distance_m"] is not None
+    assert "TRUNCATED" in (out / "report.md").read_text()

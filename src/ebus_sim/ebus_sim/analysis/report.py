@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +70,7 @@ class RunEntry:
     series: RunSeries
     metrics: dict[str, Any]
     source: str
+    truncation: str | None = None  # where a cut recording ends (ReadReport.describe)
 
 
 @dataclass
@@ -77,6 +78,7 @@ class ReportResult:
     markdown: Path
     figures: list[Path]
     runs: list[str]
+    truncated: list[str] = field(default_factory=list)  # where each cut input ends (describe)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -378,17 +380,18 @@ def load_entries(sources: Sequence[str | Path | tuple[str, RunSeries]]) -> list[
     for src in sources:
         if isinstance(src, tuple):
             name, series = src
-            raw.append((name, series, "in memory"))
+            raw.append((name, series, "in memory", None))
         else:
             path = Path(src)
             rep = ReadReport(str(path))
             series = series_from_mcap(path, rep)
-            source = str(path) if rep.complete else f"{path}, TRUNCATED: {rep.describe()}"
-            raw.append((path.stem, series, source))
+            cut = None if rep.complete else rep.describe()
+            source = str(path) if cut is None else f"{path}, TRUNCATED: {cut}"
+            raw.append((path.stem, series, source, cut))
     names = _unique_names(r[0] for r in raw)
     return [
-        RunEntry(name, series, compute_metrics(series), source)
-        for name, (_, series, source) in zip(names, raw, strict=True)
+        RunEntry(name, series, compute_metrics(series), source, cut)
+        for name, (_, series, source, cut) in zip(names, raw, strict=True)
     ]
 
 
@@ -450,4 +453,5 @@ def write_report(
         json.dumps({e.name: e.metrics for e in entries}, indent=2, allow_nan=False) + "\n",
         encoding="utf-8",
     )
-    return ReportResult(report_md, figures, [e.name for e in entries])
+    cut = [e.truncation for e in entries if e.truncation is not None]
+    return ReportResult(report_md, figures, [e.name for e in entries], cut)

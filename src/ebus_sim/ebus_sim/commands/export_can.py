@@ -9,10 +9,13 @@ from ebus_sim.recording import export_can as exporter
 
 
 def _cmd(args: argparse.Namespace) -> int:
+    from ebus_sim.recording.layout import EXIT_TRUNCATED
+
     report = exporter.export_can(args.mcap, args.out, args.topics)
-    print(report.source, file=sys.stderr)
+    prefix = "ebus export-can: warning: " if report.truncated else ""
+    print(prefix + report.source, file=sys.stderr)
     print(report.describe())
-    return 0
+    return EXIT_TRUNCATED if report.truncated else 0
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

@@ -71,7 +71,9 @@ def run_record(args: argparse.Namespace) -> int:
             end = time.monotonic() + args.duration if args.duration else None
             tty = sys.stderr.isatty()
             shown = time.monotonic()
-            while not stopped() and (end is None or time.monotonic() < end):
+            while (
+                not stopped() and recorder.error is None and (end is None or time.monotonic() < end)
+            ):
                 executor.spin_once(timeout_sec=0.1)
                 if tty and time.monotonic() - shown > 1.0:
                     shown = time.monotonic()
@@ -79,7 +81,8 @@ def run_record(args: argparse.Namespace) -> int:
             if tty:
                 print(file=sys.stderr)
             # What DDS already holds is written; a graph still publishing delays the stop <= 3 s.
-            drain(executor, recorder, quiet_s=0.3, max_s=3.0)
+            if recorder.error is None:
+                drain(executor, recorder, quiet_s=0.3, max_s=3.0)
         finally:
             if recorder is not None:
                 counts = recorder.counts
@@ -87,9 +90,13 @@ def run_record(args: argparse.Namespace) -> int:
                 recorder.destroy_node()
             executor.shutdown()
     total = sum(counts.values())
-    print(f"ebus record: wrote {total} messages to {out}", file=sys.stderr)
+    failed = recorder.error if recorder is not None else None
+    verb = "took" if failed else "wrote"
+    print(f"ebus record: {verb} {total} messages for {out}", file=sys.stderr)
     for name, n in counts.items():
         print(f"  {name:24s} {n}", file=sys.stderr)
+    if failed is not None:
+        raise failed  # exit 2, one line naming the file (cli.main)
     return 0
 
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ebus_sim.recording.layout import McapFileError
+from ebus_sim.recording.layout import EXIT_TRUNCATED, McapFileError
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -16,7 +16,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "replay",
         help="publish a recording back onto its topics",
         description="Publish the messages of an MCAP recording on their topics with their "
-        "recorded timing scaled by --rate, e.g. to feed a node under test.",
+        "recorded timing scaled by --rate, e.g. to feed a node under test. A truncated "
+        "recording replays what is readable; the exit status is then 3.",
     )
     p.add_argument("file", type=Path, metavar="FILE.mcap")
     p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
@@ -104,4 +105,7 @@ def run_replay(args: argparse.Namespace) -> int:
         + (f" ({stats.loops} loops)" if args.loop else ""),
         file=sys.stderr,
     )
+    if replayer is not None and replayer.truncated:  # replayed what was readable: exit 3
+        print(f"ebus replay: warning: {replayer.report.describe()}", file=sys.stderr)
+        return EXIT_TRUNCATED
     return 0

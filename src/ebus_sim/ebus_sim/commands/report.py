@@ -13,7 +13,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "report",
         help="figures and a comparison table from recordings",
         description="Plot each recording (speeds, slip, torques, pressures, motor and battery, "
-        "energy, trajectory), compare them and write report.md with the metrics table.",
+        "energy, trajectory), compare them and write report.md with the metrics table. A "
+        "truncated recording is reported from what is readable; the exit status is then 3.",
     )
     p.add_argument("files", nargs="+", type=Path, metavar="FILE.mcap")
     p.add_argument("--out", required=True, type=Path, metavar="DIR")
@@ -22,8 +23,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run_report(args: argparse.Namespace) -> int:
+    import sys
+
     from ebus_sim.analysis.report import write_report
+    from ebus_sim.recording.layout import EXIT_TRUNCATED
 
     res = write_report(args.files, args.out)
     print(f"ebus report: {res.markdown} ({len(res.figures)} figures, {len(res.runs)} runs)")
-    return 0
+    for where in res.truncated:  # reported from what was readable: say so, exit 3
+        print(f"ebus report: warning: {where}", file=sys.stderr)
+    return EXIT_TRUNCATED if res.truncated else 0

@@ -6,7 +6,8 @@ BLF, or a candump/can-utils ``.log``. A frame's time stamp is the message's MCAP
 is simulated time (s from the start of the run); all frames are on one bus, in log-time order
 (frames of one message keep their order). Bytes are copied, so the E2E CRC and alive counter
 are as the sender put them on the bus; decode the file with the DBC (``ebus dbc`` prints its
-path). A truncated MCAP exports what is readable, and the report says where it stopped.
+path). A truncated MCAP exports what is readable, the report says where it stopped, and the
+command exits with status 3 (`layout.EXIT_TRUNCATED`).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ class ExportReport:
     per_topic: dict[str, int] = field(default_factory=dict)
     bad_messages: int = 0  # CAN messages whose data is not N * 16 bytes (skipped)
     source: str = ""  # the MCAP read report in one line
+    truncated: bool = False  # the MCAP was cut: what was readable is exported
 
     def describe(self) -> str:
         topics = ", ".join(f"{k} {v}" for k, v in sorted(self.per_topic.items()))
@@ -76,6 +78,7 @@ def export_can(mcap_path: str | Path, out_path: str | Path, topics: list[str] | 
             seq += 1
     records.sort()
     report.source = rep.describe()
+    report.truncated = rep.truncated
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with can.Logger(str(out_path)) as writer:
         for t_ns, _, _, frame_id, data in records:

@@ -35,6 +35,17 @@ class McapFileError(ValueError):
     """A file cannot be used: missing, not an MCAP, unreadable. The message names the file."""
 
 
+class McapWriteError(McapFileError):
+    """Writing a recording failed (disk full, file-size limit, I/O error): the message names the
+    file and says what stays readable (the complete chunks written before)."""
+
+
+#: Exit status of `ebus report`, `ebus replay` and `ebus export-can` when an input recording is
+#: truncated (a recorder killed or out of space): the command used what was readable, said on
+#: stderr where the file ends, and exits with this status (user errors: 2).
+EXIT_TRUNCATED = 3
+
+
 def software_version() -> str:
     try:
         return importlib_metadata.version("ebus_sim")

@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from ebus_msgs_py import topics as T
+from ebus_sim.recording.layout import McapWriteError
 from ebus_sim.recording.writer import McapWriter
 
 MIN_DEPTH = 1000  # per-topic history of a recording subscription
@@ -121,6 +122,8 @@ class Recorder(Node):
             self.writer.add_ebus_metadata(**dict(metadata or {}))
         self._time_source = time_source
         self._lockstep = lockstep
+        self.error: McapWriteError | None = None  # a failed write stopped the recording
+        self.stopped_at_total = 0
         self._clock_ns: int | None = None
         self._held: list[tuple[str, bytes, int]] = []  # unstamped, before the first /clock
         self._wall_time_base = False
@@ -153,8 +156,19 @@ class Recorder(Node):
         self._clock_ns = header_stamp_ns(data)
         self._write_held(self._clock_ns)
 
+    def _write(self, name: str, data: bytes, t_ns: int) -> None:
+        """Write one message; a failed write (disk full, file-size limit) stops the recording:
+        `error` says why and the owner ends the run (the file keeps its complete chunks)."""
+        if self.error is not None:
+            return
+        try:
+            self.writer.write(name, data, t_ns)
+        except McapWriteError as exc:
+            self.error = exc
+            self.stopped_at_total = sum(self.writer.counts.values())
+
     def _callback(self, row: T.Topic) -> Callable[[bytes], None]:
-        write = self.writer.write
+        write = self._write
         name = row.name
         if row == T.CLOCK:
 
@@ -189,7 +203,7 @@ class Recorder(Node):
         """An unstamped message before any /clock: hold it, or log it at wall time once
         `CLOCK_WAIT_S` passed without a clock (see the module docstring)."""
         if self._wall_time_base:
-            self.writer.write(name, data, time.time_ns())
+            self._write(name, data, time.time_ns())
             return
         self._held.append((name, data, time.time_ns()))
         self._check_held()
@@ -204,7 +218,7 @@ class Recorder(Node):
         """Write the held messages at ``t_ns`` (None: each at its receive wall time)."""
         held, self._held = self._held, []
         for name, data, wall in held:
-            self.writer.write(name, data, wall if t_ns is None else t_ns)
+            self._write(name, data, wall if t_ns is None else t_ns)
 
     @property
     def counts(self) -> dict[str, int]:

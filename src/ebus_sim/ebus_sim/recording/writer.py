@@ -19,6 +19,7 @@ from ebus_sim.recording.layout import (
     PROFILE,
     SCHEMA_ENCODING,
     McapFileError,
+    McapWriteError,
     software_version,
 )
 from ebus_sim.recording.schemas import message_definition, qos_yaml
@@ -79,8 +80,10 @@ class McapWriter:
             self._file = _UnbufferedFile(self.path)
         except OSError as exc:
             raise McapFileError(f"{self.path}: cannot write: {exc.strerror}") from None
+        self.chunk_size = chunk_size
+        self.failed: McapWriteError | None = None  # set when a write to the file failed
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
-        self._writer.start(profile=PROFILE, library=f"ebus-abs/{software_version()}")
+        self._guarded(self._writer.start, profile=PROFILE, library=f"ebus-abs/{software_version()}")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
@@ -92,19 +95,39 @@ class McapWriter:
         self.first_log_time_ns: int | None = None
         self.last_log_time_ns: int | None = None
 
+    def _guarded(self, fn: Any, *args: Any, **kwargs: Any) -> Any:
+        """Call a writing function of the mcap Writer; an OSError (no space left, the process's
+        file-size limit, an I/O error) becomes a `McapWriteError` naming the file, and every
+        later write refuses at once (the file is left as it is: readable up to its last
+        complete chunk, no summary)."""
+        if self.failed is not None:
+            raise self.failed
+        try:
+            return fn(*args, **kwargs)
+        except OSError as exc:
+            written = self._file.tell()
+            self.failed = McapWriteError(
+                f"{self.path}: write failed after {written} bytes: "
+                f"{exc.strerror or exc} (disk full or file-size limit?); the recording stops, "
+                "what was written is readable up to its last complete chunk"
+            )
+            raise self.failed from None
+
     # -- setup
     def add_topic(self, name: str, type_name: str, qos: QoSProfile | None = None) -> int:
         """Register a channel (idempotent); ``type_name`` as 'pkg/msg/Name'."""
         if name in self._channels:
             return self._channels[name]
         if type_name not in self._schemas:
-            self._schemas[type_name] = self._writer.register_schema(
+            self._schemas[type_name] = self._guarded(
+                self._writer.register_schema,
                 name=type_name,
                 encoding=SCHEMA_ENCODING,
                 data=message_definition(type_name).encode("utf-8"),
             )
         meta = {"offered_qos_profiles": qos_yaml([qos])} if qos is not None else {}
-        self._channels[name] = self._writer.register_channel(
+        self._channels[name] = self._guarded(
+            self._writer.register_channel,
             topic=name,
             message_encoding=MESSAGE_ENCODING,
             schema_id=self._schemas[type_name],
@@ -120,7 +143,7 @@ class McapWriter:
             self.add_topic(t.name, t.type, t.qos_profile)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+        self._guarded(self._writer.add_metadata, name, {str(k): str(v) for k, v in data.items()})
 
     def add_ebus_metadata(
         self,
@@ -163,7 +186,8 @@ class McapWriter:
             channel = self.add_topic(row.name, row.type, row.qos_profile)
         log_time_ns = int(log_time_ns)
         seq = self._sequence[topic] = self._sequence[topic] + 1
-        self._writer.add_message(
+        self._guarded(
+            self._writer.add_message,
             channel_id=channel,
             log_time=log_time_ns,
             data=bytes(data),
@@ -189,17 +213,19 @@ class McapWriter:
     def flush(self) -> None:
         """Write the chunk in progress to the file now."""
         if self._pending:
-            self._writer.flush()
+            self._guarded(self._writer.flush)
             self._pending = 0
         self._chunk_opened = time.monotonic()
 
     def close(self) -> None:
-        """Write the last chunk, the summary and the footer; idempotent."""
+        """Write the last chunk, the summary and the footer; idempotent. After a failed write
+        only the file is closed (raising nothing more: the failure was reported)."""
         if self._closed:
             return
         self._closed = True
         try:
-            self._writer.finish()
+            if self.failed is None:
+                self._guarded(self._writer.finish)
         finally:
             self._file.close()
 

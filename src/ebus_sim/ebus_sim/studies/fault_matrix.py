@@ -1,0 +1,259 @@
+"""The fault matrix (issue 16 item 2): every fault kind on wet asphalt and snow with `proposed`,
+`proposed_plus` and `friction_only`, one batch run per cell against shared fault-free baselines.
+
+Bounds each cell must meet (`check`), the issue's numbers:
+
+- the bus stops (`STOP_SPEED_MPS`);
+- no wheel locked longer than `LOCK_MAX_S` (0.1 s) at a time above 15 km/h (the metrics' lock
+  definition: omega r < 0.05 v_x);
+- the stopping distance within `DISTANCE_TOL` (10 %) of the reference: the same strategy
+  without faults. Where the fault takes the motor path away for good (the MCU or the VCU dead:
+  the BCU must run its friction-only fallback) the reference is the longer of the strategy's
+  and `friction_only`'s fault-free distance: no stop without the motor can beat the fallback's
+  own figure. With the BCU dead there is no ABS at all (de-energised modulators pass the
+  driver's pressure): the reference is `no_abs` and the lock bound does not apply (the row says
+  so);
+- the heading change stays within `HEADING_MAX_RAD` (our bound, 3 deg: a lane is 3.5 m wide,
+  3 deg over the last 10 m of a stop moves the front by 0.5 m);
+- at 5 % loss or corruption at least `REGEN_KEPT_AT_5PCT` (half) of the fault-free regen is kept
+  (strategies whose fault-free regen is below `REGEN_MIN_J` are not judged on it).
+
+Faults start at `FAULT_AT_S` (1.0 s: the pedal is applied at 0.5 s, ABS is active by then) except
+the random ones, which act from the start.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ebus_sim.analysis.metrics import MetricParams
+
+STRATEGIES = ("proposed", "proposed_plus", "friction_only")
+#: surface -> the shipped scenario the cells start from
+SURFACES = {"wet_asphalt": "wet_asphalt_50_laden", "snow": "snow_50_laden"}
+FAULT_AT_S = 1.0  # s, during ABS
+STOP_SPEED_MPS = 0.1  # m/s: "the bus stops" (the run ends 0.5 s after standstill)
+LOCK_MAX_S = 0.1  # s, the issue's bound on one lock above 15 km/h
+DISTANCE_TOL = 0.10  # 1, the issue's bound against the reference distance
+HEADING_MAX_RAD = float(np.radians(3.0))  # rad, our bound (module docstring)
+REGEN_KEPT_AT_5PCT = 0.5  # 1, the issue's share of the fault-free regen at 5 % loss
+REGEN_MIN_J = 5e3  # J: below it a strategy recovers next to nothing: not judged on regen
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    """One row of the matrix: a name, the scenario ``faults`` entries, what the fault removes."""
+
+    name: str
+    faults: tuple[Mapping[str, Any], ...]
+    reference: str = "same"  # "same" | "fallback" (motor path lost) | "no_abs" (BCU dead)
+    regen_judged: bool = False  # the 5 % rows: half of the fault-free regen kept
+
+
+def _stuck(wheel: str) -> FaultCase:
+    return FaultCase(f"sensor_stuck {wheel}", ({"kind": "sensor_stuck", "wheel": wheel},))
+
+
+def _random(kind: str, pct: int, seed: int) -> FaultCase:
+    spec = {"kind": kind, "frame": "all", "probability": pct / 100.0, "seed": seed}
+    return FaultCase(f"{kind} all {pct} %", (spec,), regen_judged=pct == 5)
+
+
+CASES: tuple[FaultCase, ...] = (
+    FaultCase("node_stop bcu", ({"kind": "node_stop", "node": "bcu"},), reference="no_abs"),
+    FaultCase("node_stop mcu", ({"kind": "node_stop", "node": "mcu"},), reference="fallback"),
+    FaultCase("node_stop vcu", ({"kind": "node_stop", "node": "vcu"},), reference="fallback"),
+    _random("frame_drop", 5, 1),
+    _random("frame_drop", 20, 2),
+    _random("frame_corrupt", 5, 3),
+    _random("frame_corrupt", 20, 4),
+    FaultCase(
+        "frame_delay BCU_MotorTorqueRequest 50 ms",
+        ({"kind": "frame_delay", "frame": "BCU_MotorTorqueRequest", "delay_s": 0.05},),
+    ),
+    *(_stuck(w) for w in ("fl", "fr", "rl", "rr")),
+    FaultCase(
+        "bus outage 100 ms",
+        ({"kind": "frame_drop", "frame": "all", "probability": 1.0, "duration_s": 0.1},),
+    ),
+)
+CASE_BY_NAME = {c.name: c for c in CASES}
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one run gave (SI units)."""
+
+    stopped: bool
+    distance_m: float
+    regen_j: float
+    longest_lock_s: float
+    heading_max_rad: float
+    fallback_entries: int
+    end_s: float  # simulated time the run ended
+    diagnostics: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+
+
+def scenario_with(surface: str, faults: Iterable[Mapping[str, Any]]) -> Any:
+    """The surface's shipped scenario with ``faults`` (timed ones at FAULT_AT_S)."""
+    from ebus_sim.config import scenario as sc
+
+    _, text = sc.load(SURFACES[surface])
+    doc = yaml.safe_load(text)
+    timed = {"node_stop", "sensor_stuck"}
+    entries = []
+    for f in faults:
+        f = dict(f)
+        if f["kind"] in timed or "duration_s" in f or f["kind"] == "frame_delay":
+            f.setdefault("at_s", FAULT_AT_S)
+        entries.append(f)
+    doc["faults"] = entries
+    doc["name"] = f"{doc['name']}_faults" if entries else doc["name"]
+    return sc.Scenario.model_validate(doc)
+
+
+def longest_run_s(flags: np.ndarray, t_s: np.ndarray) -> float:
+    """Longest stretch of consecutive True samples, in s (sample spacing from ``t_s``)."""
+    best = run = 0
+    for f in flags:
+        run = run + 1 if f else 0
+        best = max(best, run)
+    dt = float(np.median(np.diff(t_s))) if t_s.size > 1 else 0.0
+    return best * dt
+
+
+def outcome_of(result: Any, params: MetricParams | None = None) -> Outcome:
+    """The matrix's figures of a BatchResult."""
+    p = params or MetricParams()
+    s = result.series
+    t, v = np.asarray(s.t_s, dtype=float), np.asarray(s.vx_mps, dtype=float)
+    slip = np.asarray(s.slip, dtype=float)
+    locked = (slip > 1.0 - p.lock_ratio).any(axis=1) & (v > p.lock_min_speed_mps)
+    yaw = np.asarray(s.yaw_rate_rad_s, dtype=float)
+    heading = np.concatenate(([0.0], np.cumsum(0.5 * (yaw[1:] + yaw[:-1]) * np.diff(t))))
+    m = result.metrics
+    return Outcome(
+        stopped=bool(v[-1] < STOP_SPEED_MPS),
+        distance_m=float(m["stopping_distance_m"]),
+        regen_j=float(m["regen_energy_j"]),
+        longest_lock_s=longest_run_s(locked, t),
+        heading_max_rad=float(np.max(np.abs(heading))),
+        fallback_entries=int(result.diagnostics["bcu"].get("fallback_entries", 0)),
+        end_s=float(t[-1]),
+        diagnostics=result.diagnostics,
+    )
+
+
+def run_cell(surface: str, strategy: str, case: FaultCase | None) -> Outcome:
+    """One batch run: the surface's scenario with the case's faults (None: fault-free)."""
+    from ebus_sim.engines.batch import run_batch
+
+    scenario = scenario_with(surface, case.faults if case else ())
+    return outcome_of(run_batch(scenario, strategy))
+
+
+def reference_distance(
+    case: FaultCase, strategy: str, baselines: Mapping[str, Outcome]
+) -> tuple[float, str]:
+    """(reference stopping distance, what it is) of a cell; ``baselines`` by strategy."""
+    if case.reference == "no_abs":
+        return baselines["no_abs"].distance_m, "no_abs without faults"
+    own = baselines[strategy].distance_m
+    if case.reference == "fallback":
+        fb = baselines["friction_only"].distance_m
+        if fb > own:
+            return fb, "friction_only without faults"
+    return own, f"{strategy} without faults"
+
+
+def check(
+    case: FaultCase, strategy: str, got: Outcome, baselines: Mapping[str, Outcome]
+) -> list[str]:
+    """Every bound the cell misses, one line each (empty: it passes)."""
+    misses = []
+    if not got.stopped:
+        misses.append("the bus did not stop")
+    if case.reference != "no_abs" and got.longest_lock_s > LOCK_MAX_S + 1e-9:
+        misses.append(f"a wheel locked {got.longest_lock_s:.2f} s > {LOCK_MAX_S} s above 15 km/h")
+    ref, what = reference_distance(case, strategy, baselines)
+    if got.distance_m > ref * (1.0 + DISTANCE_TOL):
+        misses.append(
+            f"stopping distance {got.distance_m:.2f} m > {1 + DISTANCE_TOL:.2f} x {ref:.2f} m "
+            f"({what})"
+        )
+    if got.heading_max_rad > HEADING_MAX_RAD:
+        misses.append(
+            f"heading change {np.degrees(got.heading_max_rad):.2f} deg > "
+            f"{np.degrees(HEADING_MAX_RAD):.0f} deg"
+        )
+    base_regen = baselines[strategy].regen_j
+    judged = case.regen_judged and base_regen >= REGEN_MIN_J
+    if judged and got.regen_j < REGEN_KEPT_AT_5PCT * base_regen:
+        misses.append(
+            f"regen {got.regen_j / 1e3:.1f} kJ < half of {base_regen / 1e3:.1f} kJ without faults"
+        )
+    return misses
+
+
+def baselines_of(surface: str, strategies: Iterable[str]) -> dict[str, Outcome]:
+    """Fault-free outcomes per strategy (plus friction_only and no_abs, the references)."""
+    names = dict.fromkeys([*strategies, "friction_only", "no_abs"])
+    return {s: run_cell(surface, s, None) for s in names}
+
+
+def markdown_table(rows: Iterable[tuple[str, str, str, Outcome, list[str]]]) -> str:
+    """The README's fault matrix table from (surface, case name, strategy, outcome, misses)."""
+    lines = [
+        "| surface | fault | strategy | stops | stopping distance [m] | longest lock [s] "
+        "| heading [deg] | regen [kJ] | fallbacks | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for surface, case, strategy, o, misses in rows:
+        verdict = "pass" if not misses else "**miss**: " + "; ".join(misses)
+        lines.append(
+            f"| {surface.replace('_', ' ')} | {case} | {strategy} | "
+            f"{'yes' if o.stopped else 'no'} | {o.distance_m:.2f} | {o.longest_lock_s:.2f} | "
+            f"{np.degrees(o.heading_max_rad):.2f} | {o.regen_j / 1e3:.0f} | "
+            f"{o.fallback_entries} | {verdict} |"
+        )
+    return "\n".join(lines)
+
+
+def run_matrix(
+    surfaces: Iterable[str] = tuple(SURFACES),
+    strategies: Iterable[str] = STRATEGIES,
+    cases: Iterable[FaultCase] = CASES,
+) -> list[tuple[str, str, str, Outcome, list[str]]]:
+    """Every cell: (surface, case name, strategy, outcome, misses)."""
+    strategies, cases = tuple(strategies), tuple(cases)
+    rows = []
+    for surface in surfaces:
+        base = baselines_of(surface, strategies)
+        for case in cases:
+            for strategy in strategies:
+                got = run_cell(surface, strategy, case)
+                rows.append((surface, case.name, strategy, got, check(case, strategy, got, base)))
+    return rows
+
+
+def summary_table(rows: Iterable[tuple[str, str, str, Outcome, list[str]]]) -> str:
+    """The README's compact matrix: one row per fault, one column per surface and strategy,
+    each cell the stopping distance [m] and pass or **miss** (the misses' reasons are in the
+    full table, docs/FAULTS.md)."""
+    rows = list(rows)
+    cols = list(dict.fromkeys((surface, strategy) for surface, _, strategy, _, _ in rows))
+    cells = {(case, surface, strategy): (o, m) for surface, case, strategy, o, m in rows}
+    head = " | ".join(f"{s.replace('_', ' ')} `{st}`" for s, st in cols)
+    lines = [f"| fault | {head} |", "|---|" + "---|" * len(cols)]
+    for case in dict.fromkeys(case for _, case, _, _, _ in rows):
+        out = []
+        for surface, strategy in cols:
+            o, misses = cells[(case, surface, strategy)]
+            out.append(f"{o.distance_m:.1f} m {'pass' if not misses else '**miss**'}")
+        lines.append(f"| {case} | " + " | ".join(out) + " |")
+    return "\n".join(lines)

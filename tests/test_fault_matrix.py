@@ -1,0 +1,144 @@
+"""The fault matrix (ebus_sim.studies.fault_matrix, docs/FAULTS.md): every fault kind on wet
+asphalt and snow, each cell one batch run against shared fault-free baselines, each asserting the
+bounds the issue names (the bus stops, no lock over 0.1 s above 15 km/h, the stopping distance
+within 10 % of the reference, the heading within 3 deg, at 5 % loss half the regen kept).
+
+Default suite (about 40 s on two cores): every fault kind on wet asphalt with `proposed`, the
+CAN faults on snow with `proposed_plus`, and the two shipped fault scenarios. The whole matrix
+(78 cells, ~5 min) is `-m slow` (scripts/test_long.sh); cells it measures outside a bound are
+listed in KNOWN_MISSES with the number, as strict xfails, so a fix shows up as an XPASS.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ebus_sim.studies import fault_matrix as fm
+
+DEFAULT_CELLS = [("wet_asphalt", c.name, "proposed") for c in fm.CASES] + [
+    ("snow", name, "proposed_plus")
+    for name in (
+        "frame_drop all 5 %",
+        "frame_corrupt all 20 %",
+        "bus outage 100 ms",
+    )
+]
+
+#: Cells of the full matrix outside a bound, as measured (issue 16), for the lead's law: a stuck
+#: wheel-speed sensor on snow turns the bus by 3.5-8 deg (no steering driver in these runs) and
+#: costs 11-14 % of stopping distance; on wet with friction_only a stuck rr sensor costs 10.7 %.
+KNOWN_MISSES = {
+    ("wet_asphalt", "sensor_stuck rr", "friction_only"): "24.27 m vs 21.93 m",
+    ("snow", "sensor_stuck fl", "proposed"): "heading 6.4 deg",
+    ("snow", "sensor_stuck fl", "proposed_plus"): "heading 5.7 deg",
+    ("snow", "sensor_stuck fr", "proposed"): "heading 8.3 deg",
+    ("snow", "sensor_stuck fr", "proposed_plus"): "66.56 m vs 60.09 m, heading 8.2 deg",
+    ("snow", "sensor_stuck fr", "friction_only"): "heading 3.7 deg",
+    ("snow", "sensor_stuck rl", "proposed"): "66.92 m vs 59.48 m, heading 3.5 deg",
+    ("snow", "sensor_stuck rr", "proposed"): "67.20 m vs 59.48 m, heading 4.1 deg",
+    ("snow", "sensor_stuck rr", "friction_only"): "79.62 m vs 69.71 m, heading 3.4 deg",
+}
+
+_BASELINES: dict[str, dict[str, fm.Outcome]] = {}  # surface -> strategy -> fault-free
+
+
+def reference(surface: str, strategy: str, case: fm.FaultCase) -> dict[str, fm.Outcome]:
+    """The baselines a cell needs (its strategy, friction_only, no_abs), run once each."""
+    base = _BASELINES.setdefault(surface, {})
+    need = {strategy}
+    if case.reference == "fallback":
+        need.add("friction_only")
+    if case.reference == "no_abs":
+        need.add("no_abs")
+    for s in sorted(need - set(base)):
+        base[s] = fm.run_cell(surface, s, None)
+    return base
+
+
+def check_cell(surface: str, case_name: str, strategy: str) -> fm.Outcome:
+    case = fm.CASE_BY_NAME[case_name]
+    base = reference(surface, strategy, case)
+    got = fm.run_cell(surface, strategy, case)
+    misses = fm.check(case, strategy, got, base)
+    assert not misses, f"{surface} / {case_name} / {strategy}: " + "; ".join(misses)
+    return got
+
+
+@pytest.mark.parametrize(("surface", "case_name", "strategy"), DEFAULT_CELLS)
+def test_fault_cell(surface, case_name, strategy):
+    got = check_cell(surface, case_name, strategy)
+    case = fm.CASE_BY_NAME[case_name]
+    if case.reference == "fallback" or case_name == "bus outage 100 ms":
+        assert got.fallback_entries >= 1  # the fault was seen, and announced (BCU_Status)
+    if case_name.startswith(("frame_drop all 5", "frame_corrupt all 5")):
+        assert got.fallback_entries == 0  # isolated faults are tolerated
+        diag = got.diagnostics["bcu"]
+        key = "e2e_lost.MCU_Status" if "drop" in case_name else "e2e_errors.MCU_Status"
+        assert diag[key] > 0  # ... and counted
+
+
+def test_after_a_bus_outage_regen_comes_back_in_abs():
+    """The 100 ms outage falls back, then the strategy and its regen return within the stop."""
+    from ebus_sim.engines.batch import run_batch
+
+    case = fm.CASE_BY_NAME["bus outage 100 ms"]
+    result = run_batch(fm.scenario_with("wet_asphalt", case.faults), "proposed_plus")
+    s = result.series
+    t = s.t_s
+    back = fm.FAULT_AT_S + 0.1 + 0.2  # outage end + detection and recovery (< 0.2 s)
+    in_abs = s.bcu_abs_active.any(axis=1)  # the BCU's flags as BCU_Status carried them
+    later = (t > back) & in_abs
+    assert later.any()
+    # the motor brakes again (regen: negative shaft torque) while ABS is still active
+    assert (s.motor_torque_nm[later] < -100.0).mean() > 0.5
+    assert result.diagnostics["bcu"]["fallback_active"] == 0.0
+
+
+def faulty_free_end_s(scenario) -> float:
+    """Simulated time the wet stop ends at (from the cached baseline run)."""
+    base = reference("wet_asphalt", "proposed", fm.CASE_BY_NAME["node_stop mcu"])
+    return base["proposed"].end_s
+
+
+@pytest.mark.parametrize("name", ["mcu_fault_wet_50_laden", "can_corrupt_wet_50_laden"])
+def test_shipped_fault_scenarios(name):
+    """The shipped fault scenarios: the bus stops within the matrix's bounds against the same
+    scenario without its faults; the MCU death falls back, 30 % corrupt MCU_Status does not
+    lose the stop (its stream degrades and recovers)."""
+    from ebus_sim.config import scenario as sc
+    from ebus_sim.engines.batch import run_batch
+
+    scenario, _ = sc.load(name)
+    clean = fm.scenario_with("wet_asphalt", ())
+    # the same stop as the matrix's wet scenario (both end 0.5 s after standstill, ~3.7 s,
+    # long before either duration_s), so its baselines are this scenario's without faults
+    other = {"name", "description", "faults", "duration_s"}
+    assert scenario.model_dump(exclude=other) == clean.model_dump(exclude=other)
+    assert faulty_free_end_s(clean) < min(scenario.duration_s, clean.duration_s)
+    base = reference("wet_asphalt", "proposed", fm.CASE_BY_NAME["node_stop mcu"])
+    faulty = run_batch(scenario, "proposed")
+    got = fm.outcome_of(faulty)
+    ref = max(base["proposed"].distance_m, base["friction_only"].distance_m)
+    assert got.stopped
+    assert got.longest_lock_s <= fm.LOCK_MAX_S
+    assert got.distance_m <= ref * (1 + fm.DISTANCE_TOL)
+    assert got.heading_max_rad <= fm.HEADING_MAX_RAD
+    diag = faulty.diagnostics["bcu"]
+    if name == "mcu_fault_wet_50_laden":
+        assert got.fallback_entries == 1 and diag["fallback_active"] == 1.0
+        assert diag["e2e_state.MCU_Status"] == 3  # INVALID: the MCU is dead
+    else:
+        assert diag["e2e_errors.MCU_Status"] > 50  # 30 % of ~400 frames, each counted
+        assert diag["e2e_state.MCU_Status"] == 2  # VALID at the end: recovered
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("surface", list(fm.SURFACES))
+@pytest.mark.parametrize("case_name", [c.name for c in fm.CASES])
+@pytest.mark.parametrize("strategy", fm.STRATEGIES)
+def test_full_fault_matrix(surface, case_name, strategy, request):
+    if (surface, case_name, strategy) in KNOWN_MISSES:
+        request.applymarker(
+            pytest.mark.xfail(strict=True, reason=KNOWN_MISSES[(surface, case_name, strategy)])
+        )
+    check_cell(surface, case_name, strategy)
