@@ -5,11 +5,13 @@ within 10 % of the reference, the heading within 3 deg, at 5 % loss half the reg
 
 Default suite (about 40 s on two cores): every fault kind on wet asphalt with `proposed`, the
 CAN faults on snow with `proposed_plus`, and the two shipped fault scenarios. The whole matrix
-(78 cells, ~5 min) is `-m slow` (scripts/test_long.sh); cells it measures outside a bound are
-listed in KNOWN_MISSES with the number, as strict xfails, so a fix shows up as an XPASS.
+(78 cells, ~6 min) is `-m slow` (scripts/test_long.sh): every cell within its bounds but the
+KNOWN_MISSES (which must still miss), and the tables of README.md and docs/FAULTS.md current.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import pytest
 
@@ -132,13 +134,35 @@ def test_shipped_fault_scenarios(name):
         assert diag["e2e_state.MCU_Status"] == 2  # VALID at the end: recovered
 
 
+@pytest.fixture(scope="module")
+def full_matrix():
+    """Every cell of the matrix, run once (about 5 min on two cores)."""
+    return fm.run_matrix()
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("surface", list(fm.SURFACES))
-@pytest.mark.parametrize("case_name", [c.name for c in fm.CASES])
-@pytest.mark.parametrize("strategy", fm.STRATEGIES)
-def test_full_fault_matrix(surface, case_name, strategy, request):
-    if (surface, case_name, strategy) in KNOWN_MISSES:
-        request.applymarker(
-            pytest.mark.xfail(strict=True, reason=KNOWN_MISSES[(surface, case_name, strategy)])
-        )
-    check_cell(surface, case_name, strategy)
+def test_full_fault_matrix(full_matrix):
+    """Every cell within its bounds, except the KNOWN_MISSES, which must still miss (a fix
+    fails this test until the cell leaves the list)."""
+    wrong = []
+    for surface, case, strategy, _, misses in full_matrix:
+        known = (surface, case, strategy) in KNOWN_MISSES
+        if misses and not known:
+            wrong.append(f"{surface} / {case} / {strategy}: " + "; ".join(misses))
+        if known and not misses:
+            wrong.append(f"{surface} / {case} / {strategy}: passes now, drop it from KNOWN_MISSES")
+    assert not wrong, "\n".join(wrong)
+    assert len(full_matrix) == len(fm.SURFACES) * len(fm.CASES) * len(fm.STRATEGIES)
+
+
+@pytest.mark.slow
+def test_readme_and_faults_md_tables_are_current(full_matrix):
+    root = Path(__file__).resolve().parents[1]
+    for path, table in (
+        (root / "README.md", fm.summary_table(full_matrix)),
+        (root / "docs" / "FAULTS.md", fm.markdown_table(full_matrix)),
+    ):
+        text = path.read_text(encoding="utf-8")
+        start, end = "<!-- fault-matrix:start -->\n", "\n<!-- fault-matrix:end -->"
+        block = text[text.index(start) + len(start) : text.index(end)]
+        assert block == table, f"{path.name}: the fault matrix table is stale"
