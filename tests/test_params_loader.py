@@ -115,7 +115,7 @@ def test_overrides_of_unknown_names_are_refused_by_name() -> None:
         (VcuParams, "max_decel_mps2", 0.1, r"vcu\.max_decel_mps2 = 0\.1: out of range \[0\.5, 10\] m/s\^2$"),
         (PlantParams, "vehicle.mass_kg", 1000.0, r"plant\.vehicle\.mass_kg = 1000\.0: out of range \(1000, 40000\] kg$"),
         (PlantParams, "battery.ocv_table_v", [600.0] * 5, r"plant\.battery\.ocv_table_v = .*: expected a list of 11 numbers$"),
-        (BcuParams, "cycle_s", float("nan"), r"bcu\.cycle_s = nan: must be finite$"),
+        (BcuParams, "cycle_s", float("nan"), r"bcu\.cycle_s = nan: not a finite number$"),
     ],
 )  # fmt: skip
 def test_every_message_has_the_one_shape(cls, name, value, message) -> None:

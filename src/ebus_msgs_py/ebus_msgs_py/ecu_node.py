@@ -217,6 +217,7 @@ class EcuNode(Node):
             self.on_input(name, msg)
         except InputError as exc:
             self.counters["rejected_inputs"] += 1
+            self.runtime.reject(str(exc))  # announced on /diagnostics in this cycle
             self.get_logger().warning(f"rejected input on {name}: {exc}", throttle_duration_sec=1.0)
 
     def _check_matched(self) -> None:

@@ -68,6 +68,14 @@ class EcuRuntime:
         self.senders: tuple[str, ...] = self.rx.senders()
         self.counters = {"cycles": 0, "encode_errors": 0}
         self._announced: tuple[int, str] | None = None
+        self.rejected_inputs = 0  # /io messages the node refused (NaN, inf, missing channel)
+        self.last_rejected = ""
+
+    def reject(self, why: str) -> None:
+        """The node refused an input message (``why`` names the topic and the value): counted
+        and announced on /diagnostics; the app never sees it (it keeps the last good one)."""
+        self.rejected_inputs += 1
+        self.last_rejected = why
 
     def receive(self, buf: bytes | bytearray | Iterable[int], t_ns: int) -> None:
         """One bus-cycle message of a sender this ECU listens to, received at ``t_ns``."""
@@ -102,8 +110,9 @@ class EcuRuntime:
 
     def announcement(self, t_ns: int) -> tuple[int, str]:
         """(level, message) of this ECU's /diagnostics status at ``t_ns``: level 0 OK
-        ("running"), 1 WARN (a received stream INVALID, or the app in its fallback: the BCU's
-        friction-only fallback after start-up), 2 ERROR ("dead (node_stop)")."""
+        ("running"), 1 WARN (a received stream INVALID, the app in its fallback: the BCU's
+        friction-only fallback after start-up, or input messages refused), 2 ERROR ("dead
+        (node_stop)")."""
         if self.dead(t_ns):
             return DIAG_ERROR, "dead (node_stop)"
         problems = [
@@ -114,6 +123,8 @@ class EcuRuntime:
         app = self.app.counters() if hasattr(self.app, "counters") else {}
         if app.get("fallback_active") and app.get("fallback_entries", 0) > 0:
             problems.insert(0, "fallback: friction_only ABS, no regen")
+        if self.rejected_inputs:
+            problems.append(f"rejected {self.rejected_inputs} inputs (last: {self.last_rejected})")
         if problems:
             return DIAG_WARN, "; ".join(problems)
         return DIAG_OK, "running"

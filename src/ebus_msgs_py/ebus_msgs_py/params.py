@@ -186,7 +186,7 @@ def _number_problem(s: Spec, value: Any) -> str | None:
     if s.kind == "int" and not isinstance(value, int):
         return "expected an integer"
     if not math.isfinite(value):
-        return "must be finite"
+        return "not a finite number"
     if s.lo is None:
         return None
     low_bad = value <= s.lo if s.lo_open else value < s.lo

@@ -3,6 +3,10 @@
 Lockstep (default): publishes cycle n (clock, sensors, ground truth, the BMS's CAN cycle), then
 waits for the ECUs' commands for cycle n (ebus_msgs_py.lockstep) before integrating to t_n+1. Realtime: a wall-clock timer integrates one cycle with the latest commands.
 The run ends at standstill (after braking) or at duration_s; ``done`` is then set.
+
+A command that cannot be used (NaN, infinite, a channel missing) is refused: the plant keeps the
+last good command, counts it and announces it on /diagnostics (level WARN, naming the topic and
+the value) in the cycle after; a run without bad input publishes no /diagnostics from the plant.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from ebus_msgs_py.topics import (
     CLOCK,
     CYCLE_NS,
     CYCLE_S,
+    DIAGNOSTICS,
     IO_BRAKE_PRESSURE,
     IO_IMU,
     IO_MOTOR,
@@ -83,6 +88,11 @@ class PlantNode(Node):
         self.valve_cmd = (VALVE_INFLATE,) * 4
         self.torque_cmd_nm = 0.0
         self.rejected_inputs = 0
+        self.last_rejected = ""
+        self._announced_rejected = 0
+        self.diag_pub = self.create_publisher(
+            DIAGNOSTICS.msg_class, DIAGNOSTICS.relative, DIAGNOSTICS.qos_profile
+        )
         self.done = False
         self.finished = Future()  # completes when the run is over (for spin_until_future_complete)
         self.cycle = 0
@@ -137,6 +147,7 @@ class PlantNode(Node):
                 self.torque_cmd_nm = read_joint(msg, MOTOR_CHANNEL, "effort", name)[0]
         except InputError as exc:
             self.rejected_inputs += 1
+            self.last_rejected = str(exc)
             self.get_logger().warning(f"rejected {name}: {exc}", throttle_duration_sec=1.0)
 
     def _on_cmd(self, name: str, msg) -> None:
@@ -195,6 +206,26 @@ class PlantNode(Node):
         for topic, msg in truth_messages(t_ns, truth):
             self.pubs[topic.name].publish(msg)
         self.pubs[CAN_BMS.name].publish(can_cycle_message(self.plant.bms_cycle(n, sensors)))
+        if self.rejected_inputs != self._announced_rejected:
+            self._announced_rejected = self.rejected_inputs
+            self.diag_pub.publish(self._diagnostics(t_ns))
+
+    def _diagnostics(self, t_ns: int):
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        from ebus_msgs_py.io import ns_to_stamp
+
+        arr = DiagnosticArray()
+        arr.header.stamp = ns_to_stamp(t_ns)
+        st = DiagnosticStatus(name=self.get_name(), hardware_id="plant")
+        st.level = DiagnosticStatus.WARN
+        st.message = f"rejected {self.rejected_inputs} inputs (last: {self.last_rejected})"
+        st.values = [
+            KeyValue(key="rejected_inputs", value=str(self.rejected_inputs)),
+            KeyValue(key="cycles", value=str(self.cycle)),
+        ]
+        arr.status = [st]
+        return arr
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,6 +10,7 @@ a list of values).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -97,7 +98,21 @@ def parse_param(text: str) -> tuple[str, str, list[Any]]:
     vals = [yaml.safe_load(v) for v in values.split(",") if v != ""]
     if not vals:
         raise ValueError(f"--param {text!r}: no values")
+    for v in vals:
+        if _non_finite(v):
+            raise ValueError(f"--param {text!r}: {node}.{name} = {v}: not a finite number")
     return node, name, vals
+
+
+#: What a user may type for a non-finite number (YAML's own spellings and Python's)
+_NON_FINITE_WORDS = {"nan", ".nan", "inf", "+inf", "-inf", ".inf", "+.inf", "-.inf"}
+_NON_FINITE_WORDS |= {"infinity", "+infinity", "-infinity"}
+
+
+def _non_finite(v: Any) -> bool:
+    if isinstance(v, float):
+        return not math.isfinite(v)
+    return isinstance(v, str) and v.strip().lower() in _NON_FINITE_WORDS
 
 
 def parse_overrides(texts: list[str] | None) -> dict[str, dict[str, Any]]:

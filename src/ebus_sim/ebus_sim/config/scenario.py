@@ -26,7 +26,8 @@ class ScenarioError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # NaN and infinities are refused as such ("not a finite number"), not by a range check
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Vehicle(_Strict):
@@ -200,9 +201,14 @@ def format_validation_error(err: ValidationError) -> str:
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
+        elif e["type"] == "finite_number":
+            msg = f"{e.get('input')!r} is not a finite number"
         elif e["type"] == "literal_error":
             msg = f"invalid value {e.get('input')!r}: {msg}"
-        lines.append(f"{loc or '(top level)'}: {msg}")
+        if not loc and e["type"] == "value_error":
+            lines.append(msg)  # a whole-model check: its message names the key itself
+        else:
+            lines.append(f"{loc or '(top level)'}: {msg}")
     return "; ".join(lines)
 
 
@@ -265,7 +271,14 @@ def parse(text: str, default_name: str = "scenario") -> Scenario:
 def load(name_or_path: str) -> tuple[Scenario, str]:
     """Load and validate a scenario by file path or shipped name; returns (scenario, YAML text)."""
     path = resolve(name_or_path)
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
+        ) from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     try:
         return parse(text, default_name=path.stem), text
     except ScenarioError as exc:

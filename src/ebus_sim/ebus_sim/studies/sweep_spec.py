@@ -152,6 +152,9 @@ class SweepSpec(_Strict):
         for key, values in self.grid.items():
             if not values:
                 raise ValueError(f"grid.{key}: needs at least one value")
+            for i, v in enumerate(values):
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise ValueError(f"grid.{key}[{i}] = {v}: not a finite number")
         for where, names in (
             ("grid", self.grid),
             ("random.params", self.random.params if self.random else {}),
