@@ -148,6 +148,8 @@ def run_in_process(
                 n.stop()  # realtime ECUs would otherwise go on cycling on their timers
         ecus = [n for n in nodes.values() if hasattr(n, "diagnostic_values")]
         if recorder is not None:
+            if getattr(recorder, "error", None) is not None:
+                raise recorder.error  # a write failed (disk full): the recording is cut there
             _drain_recorder(executor, recorder, plant.cycle + 1, mode, len(ecus))
         diags = {
             name: n.diagnostic_values()
@@ -213,6 +215,8 @@ def _drain_recorder(executor, recorder, cycles: int, mode: str, diag_nodes: int)
         expected[DIAGNOSTICS.name] = diag_nodes * ((cycles - 1) // DIAG_EVERY_CYCLES + 1)
     deadline = time.monotonic() + STALL_TIMEOUT_S
     while any(recorder.counts.get(name, 0) < k for name, k in expected.items()):
+        if recorder.error is not None:
+            raise recorder.error
         if time.monotonic() > deadline:
             missing = {
                 n: (recorder.counts.get(n, 0), k)
@@ -291,6 +295,9 @@ def run_processes(
             if rec is not None and rec.poll() is None:
                 rec.send_signal(signal.SIGINT)
                 _wait(rec)
+        if rec is not None and rec.returncode not in (0, None):
+            why = rec.stderr.read().strip().splitlines() if rec.stderr else []
+            raise GraphError(f"the recorder failed: {why[-1] if why else rec.returncode}")
     return GraphRun(timing["sim_s"], timing["wall_s"], timing["cycles"])
 
 
