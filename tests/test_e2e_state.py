@@ -12,7 +12,7 @@ import random
 
 import pytest
 
-from ebus_msgs_py.can import matrix
+from ebus_msgs_py.can import matrix, unpack_can_frames
 from ebus_msgs_py.e2e import DEFAULT_E2E, E2EParams, E2EState, E2EStatus, E2EStream
 from ebus_msgs_py.topics import CYCLE_NS
 from helpers.frames import mcu_status, regen_allowance
@@ -180,3 +180,38 @@ def test_invalid_after_s_is_what_the_stream_does():
 def test_parameters_are_checked(change, message):
     with pytest.raises(ValueError, match=message):
         E2EParams(**change)
+
+
+def test_every_ecu_ships_the_documented_thresholds_as_parameters():
+    from ebus_bcu.params import load_bcu_params
+    from ebus_mcu.mcu import default_params_path as mcu_file
+    from ebus_mcu.mcu import load_mcu_params
+    from ebus_vcu.vcu import default_params_path as vcu_file
+    from ebus_vcu.vcu import load_vcu_params
+
+    for params in (load_bcu_params(), load_mcu_params(mcu_file()), load_vcu_params(vcu_file())):
+        assert params.e2e() == DEFAULT_E2E, params.NODE  # docs/FAULTS.md's table
+
+
+def first_fallback_s(overrides=None) -> float:
+    from ebus_sim.config.scenario import load
+    from ebus_sim.engines.batch import run_batch
+
+    result = run_batch(load("mcu_fault_wet_50_laden")[0], "proposed", True, overrides)
+    for t_ns, sender, buf in result.bus_log:
+        if sender != "BCU":
+            continue
+        for frame_id, data in unpack_can_frames(buf):
+            spec, values = CAN.decode(frame_id, data)
+            if spec.name == "BCU_Status" and values["FallbackActive"] and t_ns > 1e9:
+                return t_ns / 1e9
+    raise AssertionError("no fallback")
+
+
+def test_a_run_parameter_changes_the_state_machine_and_bad_values_are_refused():
+    default = first_fallback_s()
+    sooner = first_fallback_s({"bcu": {"e2e_max_bad_run_cycles": 1}})
+    # the MCU dies at 1.5 s; the BCU_Status frame (20 ms) shows the fallback 3 slots sooner
+    assert 1.5 < sooner <= default - 0.02
+    with pytest.raises(ValueError, match=r"bcu: E2E parameters: a min_ok_\* exceeds the window"):
+        first_fallback_s({"bcu": {"e2e_min_ok_valid_cycles": 20}})

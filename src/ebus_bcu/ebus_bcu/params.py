@@ -20,6 +20,7 @@ from typing import Any
 
 from ebus_bcu.strategies import STRATEGIES
 from ebus_msgs_py import params as _params
+from ebus_msgs_py.e2e import E2EReceiveParams
 from ebus_msgs_py.params import ParameterError
 from ebus_msgs_py.params import param as _p
 
@@ -28,7 +29,7 @@ FX_ESTIMATORS = ("torque_balance", "load")
 
 
 @dataclass(frozen=True)
-class BcuParams:
+class BcuParams(E2EReceiveParams):
     """Calibration of the brake control unit (SI units; see the module docstring for signs)."""
 
     NODE = NODE_NAME

@@ -48,7 +48,7 @@ from typing import Any
 
 from ebus_msgs_py import params as _params
 from ebus_msgs_py.can import matrix
-from ebus_msgs_py.e2e import DEFAULT_E2E, E2EParams, E2EStatus
+from ebus_msgs_py.e2e import E2EParams, E2EReceiveParams, E2EStatus
 from ebus_msgs_py.params import ParameterError, param
 
 REQUEST_FRAME = "BCU_MotorTorqueRequest"
@@ -66,7 +66,7 @@ _RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
 
 @dataclass(frozen=True)
-class McuParams:
+class McuParams(E2EReceiveParams):
     """MCU calibration. Every value comes from ebus_abs_ws/params/mcu.yaml (unit in the name)."""
 
     NODE = "mcu"
@@ -209,13 +209,14 @@ def torque_limits(
     return drive, regen
 
 
-def zero_torque_deadline_s(params: McuParams, e2e: E2EParams = DEFAULT_E2E) -> float:
+def zero_torque_deadline_s(params: McuParams, e2e: E2EParams | None = None) -> float:
     """Bound on the time from the last good request frame to a zero torque command.
 
     The receiver's state machine sees a silent or corrupt request stream INVALID
     `E2EParams.invalid_after_s` after the last good frame (the first cycle from then on), and
     the ramp from full torque takes ``max_torque_nm / fault_ramp_nm_per_s``.
     """
+    e2e = params.e2e() if e2e is None else e2e
     spec = matrix().frame(REQUEST_FRAME)
     seen_cycles = math.ceil(e2e.invalid_after_s(spec.cycle_time_s) / params.cycle_s - 1e-9)
     ramp_cycles = math.ceil(params.max_torque_nm / (params.fault_ramp_nm_per_s * params.cycle_s))

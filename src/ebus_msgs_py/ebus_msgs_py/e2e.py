@@ -27,6 +27,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ebus_msgs_py.params import param
+
 CRC8_POLY = 0x1D
 CRC8_INIT = 0xFF
 CRC8_XOR_OUT = 0xFF
@@ -221,6 +223,53 @@ class E2EParams:
 
 
 DEFAULT_E2E = E2EParams()
+
+
+@dataclass(frozen=True)
+class E2EReceiveParams:
+    """The `E2EParams` of an ECU as node parameters: the ``e2e_*`` block of its params file
+    (bcu.yaml, mcu.yaml, vcu.yaml; recorded with every run, ``--param bcu.e2e_...`` changes one).
+    A "cycle" here is a frame slot: one DBC cycle time of the frame judged (10 or 20 ms). The ECU
+    params classes inherit it; `EcuRuntime` builds its receiver from `e2e`."""
+
+    e2e_max_counter_gap_cycles: int = param(
+        "E2E: largest alive-counter jump (in frame slots) still a good frame (MaxDeltaCounter)",
+        1,
+        15,
+    )
+    e2e_window_cycles: int = param("E2E: window of recent frame-slot checks", 1, 100)
+    e2e_min_ok_init_cycles: int = param("E2E: good frames in the window to leave INIT", 1, 100)
+    e2e_max_error_init_cycles: int = param("E2E: corrupt frames tolerated in INIT", 0, 100)
+    e2e_min_ok_valid_cycles: int = param("E2E: good frames the full window needs in VALID", 1, 100)
+    e2e_max_error_valid_cycles: int = param("E2E: corrupt frames tolerated in the window", 0, 100)
+    e2e_max_bad_run_cycles: int = param(
+        "E2E: bad slots in a row tolerated (bridged by the last good values); more: INVALID",
+        0,
+        100,
+    )
+    e2e_recovery_ok_run_cycles: int = param(
+        "E2E: good frames in a row that make an INVALID stream VALID again", 1, 100
+    )
+    e2e_arrival_margin_ratio: float = param(
+        "E2E: fraction of the next slot after which a slot without a frame counts as missing",
+        0.01,
+        0.99,
+        unit="1",
+    )
+
+    def e2e(self) -> E2EParams:
+        """The state machine's thresholds (ValueError naming the inconsistency)."""
+        return E2EParams(
+            max_counter_gap=self.e2e_max_counter_gap_cycles,
+            window_checks=self.e2e_window_cycles,
+            min_ok_init=self.e2e_min_ok_init_cycles,
+            max_error_init=self.e2e_max_error_init_cycles,
+            min_ok_valid=self.e2e_min_ok_valid_cycles,
+            max_error_valid=self.e2e_max_error_valid_cycles,
+            max_bad_run=self.e2e_max_bad_run_cycles,
+            recovery_ok_run=self.e2e_recovery_ok_run_cycles,
+            arrival_margin=self.e2e_arrival_margin_ratio,
+        )
 
 
 @dataclass

@@ -26,7 +26,7 @@ from typing import Any
 
 from ebus_msgs_py.can import CanEncodeError
 from ebus_msgs_py.canbus import CanReceiver, CanTransmitter, FrameFault
-from ebus_msgs_py.e2e import E2EState
+from ebus_msgs_py.e2e import DEFAULT_E2E, E2EParams, E2EReceiveParams, E2EState
 
 DIAG_EVERY_CYCLES = 100  # /diagnostics period (1 s), and at once when the announcement changes
 DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
@@ -37,6 +37,18 @@ def parse_frame_faults(text: str) -> list[FrameFault]:
     if not text:
         return []
     return [FrameFault(**item) for item in json.loads(text)]
+
+
+def e2e_params_of(app: Any) -> E2EParams:
+    """The E2E thresholds of an app's calibration (its ``params`` inherit E2EReceiveParams: the
+    e2e_* block of its params file), else the defaults (test apps without a calibration)."""
+    params = getattr(app, "params", None)
+    if not isinstance(params, E2EReceiveParams):
+        return DEFAULT_E2E
+    try:
+        return params.e2e()
+    except ValueError as exc:
+        raise ValueError(f"{getattr(params, 'NODE', 'ecu')}: {exc}") from None
 
 
 class EcuRuntime:
@@ -63,7 +75,7 @@ class EcuRuntime:
         self.stop_at_s = float(stop_at_s)
         self.answer_when_dead = answer_when_dead
         self.log = log
-        self.rx = CanReceiver(dbc_node)
+        self.rx = CanReceiver(dbc_node, e2e=e2e_params_of(app))
         self.tx = CanTransmitter(dbc_node, list(frame_faults))
         self.senders: tuple[str, ...] = self.rx.senders()
         self.counters = {"cycles": 0, "encode_errors": 0}

@@ -36,7 +36,7 @@ from typing import Any
 
 from ebus_msgs_py import params as _params
 from ebus_msgs_py.can import matrix
-from ebus_msgs_py.e2e import E2EStatus
+from ebus_msgs_py.e2e import E2EReceiveParams, E2EStatus
 from ebus_msgs_py.params import ParameterError, param
 
 BRAKE_DEMAND_FRAME = "VCU_BrakeDemand"
@@ -47,7 +47,7 @@ _RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 
 
 @dataclass(frozen=True)
-class VcuParams:
+class VcuParams(E2EReceiveParams):
     """VCU calibration. Every value comes from ebus_abs_ws/params/vcu.yaml (unit in the name)."""
 
     NODE = "vcu"
