@@ -157,7 +157,8 @@ def test_report_cli_on_a_cut_recording_says_where_it_ends_and_exits_3(recordings
     assert main(["report", str(cut), "--out", str(out)]) == 3  # layout.EXIT_TRUNCATED
     err = capsys.readouterr().err
     assert f"{cut}: truncated or damaged at byte" in err
-    # what was readable was used: the report and the run's metrics exist
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["cut"]["stopping_distance_m"] is not None
+    # what was readable was used: the run's metrics up to the cut (it had not stopped yet)
+    metrics = json.loads((out / "metrics.json").read_text())["cut"]
+    assert metrics["stopped"] is False and 0.5 < metrics["duration_s"] < 3.0
+    assert metrics["regen_energy_j"] > 0
     assert "TRUNCATED" in (out / "report.md").read_text()
