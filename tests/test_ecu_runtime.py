@@ -59,7 +59,9 @@ def test_dead_ecu_answers_deenergised_in_lockstep_and_is_silent_on_a_bench():
             assert got == (dead_out, b"")
             assert ecu.counters["cycles"] == 2
         else:
-            assert got is None
+            # its output lines drop to the de-energised level once, then it is silent
+            assert got == (dead_out, b"")
+            assert ecu.cycle(3, 3 * CYCLE_NS, PEDAL) is None
             assert ecu.counters["cycles"] == 1
 
 

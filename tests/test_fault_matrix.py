@@ -166,3 +166,28 @@ def test_readme_and_faults_md_tables_are_current(full_matrix):
         start, end = "<!-- fault-matrix:start -->\n", "\n<!-- fault-matrix:end -->"
         block = text[text.index(start) + len(start) : text.index(end)]
         assert block == table, f"{path.name}: the fault matrix table is stale"
+
+
+def test_a_dead_realtime_mcu_drops_its_torque_line(tmp_path):
+    """Realtime (a bench: a dead ECU is silent): when the MCU dies its torque command line
+    reads 0 N m from then on (it used to hold the last regen command for the rest of the stop),
+    the BCU sees the loss and falls back, and the bus stops. Asserted on the recording (log
+    time = simulated time), not on wall-clock timing."""
+    from ebus_msgs_py.topics import DIAGNOSTICS, IO_MOTOR_TORQUE_CMD
+    from ebus_sim.analysis.series import series_from_mcap
+    from ebus_sim.engines.runner import run_scenario
+    from ebus_sim.recording.reader import read_messages
+
+    out = tmp_path / "rt.mcap"
+    run_scenario("mcu_fault_wet_50_laden", "proposed", out=out, mode="realtime")
+    msgs, _ = read_messages(out, [IO_MOTOR_TORQUE_CMD.name, DIAGNOSTICS.name])
+    cmds = [(m.log_time_ns / 1e9, m.decoded.effort[0]) for m in msgs[IO_MOTOR_TORQUE_CMD.name]]
+    at = 1.5  # the scenario's node_stop
+    assert any(v != 0.0 for t, v in cmds if t < at)  # regen before the death
+    after = [v for t, v in cmds if t >= at]
+    assert after and after[-1] == 0.0 and all(v == 0.0 for v in after)
+    bcu = [st for m in msgs[DIAGNOSTICS.name] for st in m.decoded.status if st.name == "bcu"]
+    assert any("fallback" in st.message for st in bcu)  # announced on /diagnostics
+    s = series_from_mcap(out)
+    assert s.vx_mps[-1] < fm.STOP_SPEED_MPS
+    assert abs(s.motor_torque_nm[s.t_s > at + 0.1]).max() < 50.0  # the motor follows, lag 15 ms

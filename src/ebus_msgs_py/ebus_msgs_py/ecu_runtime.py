@@ -8,8 +8,9 @@ everywhere. In cycle ``n`` at ``t_ns``:
 1. the CAN receiver has been fed (`receive`) with what the bus delivered; it is polled for
    timeouts at ``rx_now_ns`` (default ``t_ns``);
 2. dead (node_stop, ``t_ns >= stop_at_s``): the de-energised outputs and an empty bus cycle,
-   or nothing at all (``None``) when ``answer_when_dead`` is off: in lockstep a dead ECU keeps
-   answering so the simulator can go on, on a realtime bench it is silent;
+   or, when ``answer_when_dead`` is off (a realtime bench), the de-energised outputs once (its
+   output lines drop as its drivers lose power) and from then on nothing at all (``None``): in
+   lockstep a dead ECU keeps answering so the simulator can go on, on a bench it is silent;
 3. no io inputs yet (``io_inputs is None``: a realtime ECU that has not heard every line): the
    de-energised outputs and an empty bus cycle;
 4. else ``app.cycle``, and its frames through the CanTransmitter (E2E, scenario wire faults).
@@ -80,6 +81,7 @@ class EcuRuntime:
         self.senders: tuple[str, ...] = self.rx.senders()
         self.counters = {"cycles": 0, "encode_errors": 0}
         self._announced: tuple[int, str] | None = None
+        self._lines_dropped = False  # realtime node_stop: de-energised outputs published once
         self.rejected_inputs = 0  # /io messages the node refused (NaN, inf, missing channel)
         self.last_rejected = ""
 
@@ -104,7 +106,12 @@ class EcuRuntime:
         self.rx.poll(t_ns if rx_now_ns is None else rx_now_ns)
         if self.dead(t_ns):
             if not self.answer_when_dead:
-                return None
+                if self._lines_dropped:
+                    return None
+                # the moment it dies its output drivers lose power: the /io lines read their
+                # de-energised level (once; a realtime plant keeps the last value it got)
+                self._lines_dropped = True
+                return self.deenergised, b""
             outputs, frames = self.deenergised, {}
         elif io_inputs is None:
             outputs, frames = self.deenergised, {}
