@@ -340,3 +340,20 @@ def test_sweep_checks_every_point_before_the_first_runs(tmp_path):
     assert code == 2
     assert "point 1" in err and "bcu.slip_target = 5.0: out of range" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "options",
+    [("--engine", "batch"), ("--engine", "graph"), ("--processes",)],
+    ids=["batch", "graph-one-process", "processes-lockstep"],
+)
+def test_a_fault_an_engine_cannot_honour_is_refused(tmp_path, options):
+    doc = shipped_scenario()
+    doc["faults"] = [{"kind": "node_stop", "node": "mcu", "at_s": 1.0, "kill": True}]
+    f = tmp_path / "kill.yaml"
+    f.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    code, err = ebus("run", str(f), *options)
+    assert code == 2
+    assert (
+        "faults[0]: node_stop kill of mcu needs --engine graph --processes --mode realtime" in err
+    )

@@ -191,3 +191,35 @@ def test_a_dead_realtime_mcu_drops_its_torque_line(tmp_path):
     s = series_from_mcap(out)
     assert s.vx_mps[-1] < fm.STOP_SPEED_MPS
     assert abs(s.motor_torque_nm[s.t_s > at + 0.1]).max() < 50.0  # the motor follows, lag 15 ms
+
+
+@pytest.mark.slow
+def test_node_stop_as_a_real_process_kill(tmp_path):
+    """node_stop with ``kill: true`` in a --processes realtime run: the MCU process dies by
+    SIGKILL at 1.5 s, after its torque line dropped to 0 N m, the others run on and the bus
+    stops. Only what the kill decides is asserted: the ABS figures of a realtime multi-process
+    run vary from run to run on a loaded machine (docs/FAULTS.md). ~30 s: long suite."""
+    import signal
+
+    import yaml
+
+    from ebus_msgs_py.topics import IO_MOTOR_TORQUE_CMD
+    from ebus_sim.analysis.series import series_from_mcap
+    from ebus_sim.config import scenario as sc
+    from ebus_sim.engines.graph import run_processes
+    from ebus_sim.recording.reader import read_messages
+
+    doc = yaml.safe_load(sc.load("mcu_fault_wet_50_laden")[1])
+    doc["faults"] = [{"kind": "node_stop", "node": "mcu", "at_s": 1.5, "kill": True}]
+    scenario = sc.Scenario.model_validate(doc)
+    out = tmp_path / "killed.mcap"
+    run = run_processes(scenario, "proposed", "realtime", record_to=out)
+    assert run.exit_codes["mcu"] == -signal.SIGKILL  # really killed
+    assert run.exit_codes["bcu"] == 0 and run.exit_codes["plant"] == 0
+    msgs, _ = read_messages(out, [IO_MOTOR_TORQUE_CMD.name])
+    cmds = [(m.log_time_ns / 1e9, m.decoded.effort[0]) for m in msgs[IO_MOTOR_TORQUE_CMD.name]]
+    assert any(v != 0.0 for t, v in cmds if t < 1.5)
+    assert cmds[-1][1] == 0.0 and cmds[-1][0] >= 1.5  # the dropped line, its last message
+    s = series_from_mcap(out)
+    assert s.vx_mps[-1] < fm.STOP_SPEED_MPS
+    assert abs(s.motor_torque_nm[s.t_s > 1.65]).max() < 50.0  # no torque once it is dead

@@ -119,6 +119,7 @@ class EcuNode(Node):
         self.wait_for_graph = run["wait_for_graph"]
         self.expect_recorders = run["expect_recorders"]
         app, deenergised = self.create_app()
+        self.stop_kill = bool(run["stop_kill"])
         self.runtime = EcuRuntime(
             dbc_node,
             app,
@@ -277,10 +278,24 @@ class EcuNode(Node):
         outputs, data = answer
         for name, msg in self.io_messages(t_ns, outputs).items():
             self.io_pubs[name].publish(msg)
+        if self.stop_kill and self.runtime.dead(t_ns):
+            self._die()
         self.can_pub.publish(can_cycle_message(data))
         self.cycle = n + 1
         if self.runtime.diagnostics_due(n, t_ns):
             self._publish_diagnostics(t_ns)
+
+    def _die(self) -> None:
+        """node_stop kill: the lines have dropped (published above); now the process dies for
+        real, without any clean-up (no flush of anything else, no DDS goodbye)."""
+        import os
+        import signal
+
+        from rclpy.duration import Duration
+
+        for pub in self.io_pubs.values():  # the dropped lines reach the plant first
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+        os.kill(os.getpid(), signal.SIGKILL)
 
     def stop(self) -> None:
         """Stop cycling (realtime: cancel the timer), e.g. when the run is over."""

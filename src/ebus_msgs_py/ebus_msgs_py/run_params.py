@@ -52,6 +52,12 @@ ECU_RUN_PARAMS = (
     RunParam(
         "stop_at_s", -1.0, "node_stop fault: simulated time s at which this ECU dies (-1: never)"
     ),
+    RunParam(
+        "stop_kill",
+        False,
+        "node_stop as a real process death: the node SIGKILLs its own process once its lines "
+        "dropped (multi-process realtime runs only)",
+    ),
 )
 
 

@@ -68,6 +68,8 @@ def node_parameters(
     for node in ("bcu", "mcu", "vcu"):
         params[node]["can_faults"] = json.dumps(scenario.frame_faults_of(node.upper()))
         params[node]["stop_at_s"] = float(scenario.stop_at_s(node))
+        if scenario.kills(node):  # only then: recordings of other runs keep their parameters
+            params[node]["stop_kill"] = True
     # The ECUs do not set use_sim_time: in lockstep their cycle time comes from the gate (the
     # stamps of their inputs), and a /clock subscription per ECU would cost three extra rclpy
     # callbacks per cycle for nothing but log time stamps.

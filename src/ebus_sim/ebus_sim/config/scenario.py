@@ -79,9 +79,14 @@ class Driver(_Strict):
 
 
 class NodeStop(_Strict):
+    """The ECU ``node`` dies at ``at_s``: its frames stop, its output lines de-energise.
+    ``kill``: its process is really killed (SIGKILL), in a ``--processes --mode realtime`` run
+    only (in lockstep the others would wait for the dead node's next cycle)."""
+
     kind: Literal["node_stop"]
     node: Literal[ECU_NODES]
     at_s: float = Field(ge=0)
+    kill: bool = False
 
 
 class FrameDrop(_Strict):
@@ -171,6 +176,24 @@ class Scenario(_Strict):
             if f.kind.startswith("frame_") and (f.frame == "all" or f.frame in sent):
                 out.append(f.model_dump())
         return out
+
+    def kills(self, node: str) -> bool:
+        """Whether a node_stop of ``node`` is a real process kill."""
+        return any(f.kind == "node_stop" and f.node == node and f.kill for f in self.faults)
+
+    def refuse_unsupported(self, engine: str, mode: str, processes: bool) -> None:
+        """ValueError naming the fault an engine cannot honour (never ignored)."""
+        for i, f in enumerate(self.faults):
+            if (
+                f.kind == "node_stop"
+                and f.kill
+                and not (engine == "graph" and processes and mode == "realtime")
+            ):
+                raise ValueError(
+                    f"faults[{i}]: node_stop kill of {f.node} needs --engine graph --processes "
+                    "--mode realtime (a killed process cannot answer a lockstep cycle, and in "
+                    "one process it would kill the run)"
+                )
 
     def stop_at_s(self, node: str) -> float:
         times = [f.at_s for f in self.faults if f.kind == "node_stop" and f.node == node]

@@ -40,6 +40,7 @@ class GraphRun:
     wall_s: float
     cycles: int
     diagnostics: dict[str, dict[str, float]] = field(default_factory=dict)
+    exit_codes: dict[str, int] = field(default_factory=dict)  # --processes: per node process
 
     @property
     def real_time_factor(self) -> float:
@@ -274,9 +275,12 @@ def run_processes(
                 procs[node] = subprocess.Popen(cmd, env=run_env, stdout=out, text=True)
             t0 = time.monotonic()
             plant = procs["plant"]
+            killed = {n for n in ("bcu", "mcu", "vcu") if params[n].get("stop_kill")}
             while plant.poll() is None:
                 for name, p in procs.items():
                     if name != "plant" and p.poll() is not None:
+                        if name in killed and p.returncode == -signal.SIGKILL:
+                            continue  # the scenario's node_stop kill: expected
                         raise GraphError(f"node process {name} exited with status {p.returncode}")
                 if time.monotonic() - t0 > timeout_s:
                     raise GraphError(f"run did not end within {timeout_s:.0f} s")
@@ -298,7 +302,8 @@ def run_processes(
         if rec is not None and rec.returncode not in (0, None):
             why = rec.stderr.read().strip().splitlines() if rec.stderr else []
             raise GraphError(f"the recorder failed: {why[-1] if why else rec.returncode}")
-    return GraphRun(timing["sim_s"], timing["wall_s"], timing["cycles"])
+    codes = {name: p.returncode for name, p in procs.items()}
+    return GraphRun(timing["sim_s"], timing["wall_s"], timing["cycles"], exit_codes=codes)
 
 
 def _wait(p: subprocess.Popen, timeout_s: float = 10.0) -> None:

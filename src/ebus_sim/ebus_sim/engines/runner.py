@@ -47,6 +47,7 @@ def run_scenario(
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
     refuse_unsupported(engine, mode, processes)
+    scenario.refuse_unsupported(engine, mode, processes)
     if engine == "batch":
         return _run_batch(scenario, text, strategy, overrides, out)
     from ebus_sim.analysis.metrics import compute_metrics
