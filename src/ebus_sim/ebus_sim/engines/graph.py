@@ -248,6 +248,7 @@ def run_processes(
     with SIGINT (the recorder closes its file). ``external_recorders``: recorders started
     elsewhere (`ebus record`) the nodes wait for before they publish.
     """
+    scenario.refuse_unsupported("graph", mode, True)  # a node_stop kill needs realtime
     recorders = (1 if record_to is not None else 0) + external_recorders
     params = graph_parameters(scenario, strategy, mode, overrides, recorders)
     procs: dict[str, subprocess.Popen] = {}
