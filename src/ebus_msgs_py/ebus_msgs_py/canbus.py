@@ -6,7 +6,9 @@ classes, so the graph and the batch engine put the very same bytes on the bus.
 `CanTransmitter` builds one bus cycle of a sender: the frames due in cycle ``n`` by their DBC
 cycle time, E2E protected with per-frame alive counters, after scenario faults (drop, corrupt,
 delay) that act on the wire like a faulty harness would. `CanReceiver` unpacks cycles, checks
-every frame with its E2E checker and keeps the latest valid values with their status.
+every frame through its stream's E2E state machine (`ebus_msgs_py.e2e.E2EStream`: isolated
+losses bridged and counted, sustained loss INVALID, recovery after a run of good frames) and
+keeps the latest good values with the stream's status.
 """
 
 from __future__ import annotations

@@ -325,7 +325,7 @@ class E2EStream:
             # sender went on counting (resynchronise; the state machine wants a good run). The
             # 4-bit counter may have wrapped: the slots still unaccounted come from the time.
             verdict = self.checker.status = E2EStatus.OK_SOME_LOST
-            slots = round((now_ns - self._last_arrival_ns) / self.slot_ns) if seen else 1
+            slots = round((now_ns - self._last_arrival_ns) / self.slot_ns)
             lost = slots - 1 - self._marked_missing
         self._last_arrival_ns = now_ns
         self._marked_missing = 0
