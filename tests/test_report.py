@@ -138,16 +138,7 @@ def test_report_cli_refuses_a_missing_file_by_name(recordings, tmp_path):
     assert "nope.mcap: no such file" in res.stderr and "Traceback" not in res.stderr
 
 
-def test_report_flags_a_cut_recording(recordings, tmp_path):
-    cut = tmp_path / "cut.mcap"
-    data = recordings[0].read_bytes()
-    cut.write_bytes(data[: len(data) // 2])
-    res = write_report([cut], tmp_path / "r")
-    md = res.markdown.read_text()
-    assert "TRUNCATED" in md and "| cut |" in md
-
-
-def test_report_cli_on_a_cut_recording_says_where_it_ends_and_exits_3(recordings, tmp_path, capsys):
+def test_report_flags_a_cut_recording_says_where_it_ends_and_exits_3(recordings, tmp_path, capsys):
     from ebus_sim.cli import main
 
     cut = tmp_path / "cut.mcap"
@@ -161,4 +152,5 @@ def test_report_cli_on_a_cut_recording_says_where_it_ends_and_exits_3(recordings
     metrics = json.loads((out / "metrics.json").read_text())["cut"]
     assert metrics["stopped"] is False and 0.5 < metrics["duration_s"] < 3.0
     assert metrics["regen_energy_j"] > 0
-    assert "TRUNCATED" in (out / "report.md").read_text()
+    md = (out / "report.md").read_text()
+    assert "TRUNCATED" in md and "| cut |" in md  # the table flags the cut run
