@@ -138,10 +138,19 @@ def test_report_cli_refuses_a_missing_file_by_name(recordings, tmp_path):
     assert "nope.mcap: no such file" in res.stderr and "Traceback" not in res.stderr
 
 
-def test_report_flags_a_cut_recording(recordings, tmp_path):
+def test_report_flags_a_cut_recording_says_where_it_ends_and_exits_3(recordings, tmp_path, capsys):
+    from ebus_sim.cli import main
+
     cut = tmp_path / "cut.mcap"
     data = recordings[0].read_bytes()
     cut.write_bytes(data[: len(data) // 2])
-    res = write_report([cut], tmp_path / "r")
-    md = res.markdown.read_text()
-    assert "TRUNCATED" in md and "| cut |" in md
+    out = tmp_path / "r"
+    assert main(["report", str(cut), "--out", str(out)]) == 3  # layout.EXIT_TRUNCATED
+    err = capsys.readouterr().err
+    assert f"{cut}: truncated or damaged at byte" in err
+    # what was readable was used: the run's metrics up to the cut (it had not stopped yet)
+    metrics = json.loads((out / "metrics.json").read_text())["cut"]
+    assert metrics["stopped"] is False and 0.5 < metrics["duration_s"] < 3.0
+    assert metrics["regen_energy_j"] > 0
+    md = (out / "report.md").read_text()
+    assert "TRUNCATED" in md and "| cut |" in md  # the table flags the cut run

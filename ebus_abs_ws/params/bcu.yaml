@@ -92,7 +92,7 @@ bcu:
     gma_max_nm: 10000.0                     # assumed: ~3.6 bar front left/right at most, a 21 kN m yaw moment a driver holds within 120 deg (12 kN m: 250-370 deg, the braked dry front tyre has no side force left)
     rear_split_max_nm: 1000.0               # assumed: modified individual regulation, ~0.3 bar of rear left/right difference (the rear axle cannot be steered against)
     # --- fail-safe
-    mcu_recovery_s: 1.0                     # assumed: 100 valid MCU_Status frames before regen returns
+    mcu_recovery_s: 0.1                     # assumed: 10 cycles with both links VALID again (after the E2E state machine's own run of 5 good frames) before the strategy and its regen return, in ABS too (docs/FAULTS.md)
     # --- ABS warning signal (UN R13 Annex 13 para 4.1, docs/R13.md; ebus_bcu/stages/warning.py)
     warning_sensor_signal_mps: 1.0          # assumed: ~3.6 km/h, a passive (inductive) sensor's signal is usable above a few km/h; R13 4.1.1 wants sensor anomalies found by 10 km/h (15 km/h for a wheel that does not turn)
     warning_sensor_check_s: 0.1             # assumed: 10 cycles of a plausible signal from every sensor (well above the 50 ms the stuck check needs)
@@ -101,3 +101,15 @@ bcu:
     warning_follow_min_change_pa: 10000.0   # assumed: 3.5 sigma of the difference of two samples of the 2 kPa pressure sensor noise (plant sensor.pressure_noise_pa)
     warning_follow_ratio: 0.5               # assumed: a healthy chamber shows at least half the change the valve calibration predicts (valve_inflate_rate_1_s, valve_exhaust_tau_s)
     warning_hold_tolerance_pa: 15000.0      # assumed: 5 sigma of the two-sample noise; a held chamber keeps its air (plant pneumatics.py: HOLD keeps mass)
+    # --- E2E receive state machine (ebus_msgs_py.e2e, docs/FAULTS.md): "cycles" are frame
+    # slots, one DBC cycle time of the frame judged (10 or 20 ms); all assumed (AUTOSAR leaves
+    # them to the configuration), the same in every ECU
+    e2e_max_counter_gap_cycles: 3     # assumed: two lost frames in a row still give a good frame (AUTOSAR MaxDeltaCounter)
+    e2e_window_cycles: 10             # assumed: 100 ms of a 10 ms frame, about half an ABS cycle
+    e2e_min_ok_init_cycles: 1         # assumed: start-up as before the state machine: the first good frame is usable
+    e2e_max_error_init_cycles: 1      # assumed: a second corrupt frame before the first good one: INVALID
+    e2e_min_ok_valid_cycles: 3        # assumed: 3 good of the last 10 (20 % random loss falls below with P ~ 8e-5 a slot)
+    e2e_max_error_valid_cycles: 6     # assumed: 20 % random corruption exceeds it with P ~ 9e-4 a slot
+    e2e_max_bad_run_cycles: 4         # assumed: the timeout: a dead sender is INVALID after 5 silent slots (55 ms for 10 ms frames); 20 % loss gives 5 in a row with P ~ 3e-4 a slot
+    e2e_recovery_ok_run_cycles: 5     # assumed: 50 ms of good frames in a row before a stream is trusted again
+    e2e_arrival_margin_ratio: 0.5     # assumed: jitter allowance of a realtime bus (lockstep frames arrive on their slot)

@@ -20,6 +20,7 @@ from typing import Any
 
 from ebus_bcu.strategies import STRATEGIES
 from ebus_msgs_py import params as _params
+from ebus_msgs_py.e2e import E2EReceiveParams
 from ebus_msgs_py.params import ParameterError
 from ebus_msgs_py.params import param as _p
 
@@ -28,7 +29,7 @@ FX_ESTIMATORS = ("torque_balance", "load")
 
 
 @dataclass(frozen=True)
-class BcuParams:
+class BcuParams(E2EReceiveParams):
     """Calibration of the brake control unit (SI units; see the module docstring for signs)."""
 
     NODE = NODE_NAME
@@ -226,7 +227,7 @@ class BcuParams:
     )
     # --- fail-safe
     mcu_recovery_s: float = _p(
-        "valid MCU status needed to leave the fallback (outside ABS)", 0.0, 100.0
+        "time both CAN links must be valid again to leave the fallback (in ABS too)", 0.0, 100.0
     )
     # --- ABS warning signal (UN R13 Annex 13 para 4.1; stages/warning.py)
     warning_sensor_signal_mps: float = _p(

@@ -8,8 +8,9 @@ everywhere. In cycle ``n`` at ``t_ns``:
 1. the CAN receiver has been fed (`receive`) with what the bus delivered; it is polled for
    timeouts at ``rx_now_ns`` (default ``t_ns``);
 2. dead (node_stop, ``t_ns >= stop_at_s``): the de-energised outputs and an empty bus cycle,
-   or nothing at all (``None``) when ``answer_when_dead`` is off: in lockstep a dead ECU keeps
-   answering so the simulator can go on, on a realtime bench it is silent;
+   or, when ``answer_when_dead`` is off (a realtime bench), the de-energised outputs once (its
+   output lines drop as its drivers lose power) and from then on nothing at all (``None``): in
+   lockstep a dead ECU keeps answering so the simulator can go on, on a bench it is silent;
 3. no io inputs yet (``io_inputs is None``: a realtime ECU that has not heard every line): the
    de-energised outputs and an empty bus cycle;
 4. else ``app.cycle``, and its frames through the CanTransmitter (E2E, scenario wire faults).
@@ -26,6 +27,10 @@ from typing import Any
 
 from ebus_msgs_py.can import CanEncodeError
 from ebus_msgs_py.canbus import CanReceiver, CanTransmitter, FrameFault
+from ebus_msgs_py.e2e import DEFAULT_E2E, E2EParams, E2EReceiveParams, E2EState
+
+DIAG_EVERY_CYCLES = 100  # /diagnostics period (1 s), and at once when the announcement changes
+DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
 
 
 def parse_frame_faults(text: str) -> list[FrameFault]:
@@ -33,6 +38,18 @@ def parse_frame_faults(text: str) -> list[FrameFault]:
     if not text:
         return []
     return [FrameFault(**item) for item in json.loads(text)]
+
+
+def e2e_params_of(app: Any) -> E2EParams:
+    """The E2E thresholds of an app's calibration (its ``params`` inherit E2EReceiveParams: the
+    e2e_* block of its params file), else the defaults (test apps without a calibration)."""
+    params = getattr(app, "params", None)
+    if not isinstance(params, E2EReceiveParams):
+        return DEFAULT_E2E
+    try:
+        return params.e2e()
+    except ValueError as exc:
+        raise ValueError(f"{getattr(params, 'NODE', 'ecu')}: {exc}") from None
 
 
 class EcuRuntime:
@@ -59,10 +76,20 @@ class EcuRuntime:
         self.stop_at_s = float(stop_at_s)
         self.answer_when_dead = answer_when_dead
         self.log = log
-        self.rx = CanReceiver(dbc_node)
+        self.rx = CanReceiver(dbc_node, e2e=e2e_params_of(app))
         self.tx = CanTransmitter(dbc_node, list(frame_faults))
         self.senders: tuple[str, ...] = self.rx.senders()
         self.counters = {"cycles": 0, "encode_errors": 0}
+        self._announced: tuple[int, str] | None = None
+        self._lines_dropped = False  # realtime node_stop: de-energised outputs published once
+        self.rejected_inputs = 0  # /io messages the node refused (NaN, inf, missing channel)
+        self.last_rejected = ""
+
+    def reject(self, why: str) -> None:
+        """The node refused an input message (``why`` names the topic and the value): counted
+        and announced on /diagnostics; the app never sees it (it keeps the last good one)."""
+        self.rejected_inputs += 1
+        self.last_rejected = why
 
     def receive(self, buf: bytes | bytearray | Iterable[int], t_ns: int) -> None:
         """One bus-cycle message of a sender this ECU listens to, received at ``t_ns``."""
@@ -79,7 +106,12 @@ class EcuRuntime:
         self.rx.poll(t_ns if rx_now_ns is None else rx_now_ns)
         if self.dead(t_ns):
             if not self.answer_when_dead:
-                return None
+                if self._lines_dropped:
+                    return None
+                # the moment it dies its output drivers lose power: the /io lines read their
+                # de-energised level (once; a realtime plant keeps the last value it got)
+                self._lines_dropped = True
+                return self.deenergised, b""
             outputs, frames = self.deenergised, {}
         elif io_inputs is None:
             outputs, frames = self.deenergised, {}
@@ -95,10 +127,44 @@ class EcuRuntime:
         self.counters["cycles"] += 1
         return outputs, data
 
+    def announcement(self, t_ns: int) -> tuple[int, str]:
+        """(level, message) of this ECU's /diagnostics status at ``t_ns``: level 0 OK
+        ("running"), 1 WARN (a received stream INVALID, the app in its fallback: the BCU's
+        friction-only fallback after start-up, or input messages refused), 2 ERROR ("dead
+        (node_stop)")."""
+        if self.dead(t_ns):
+            return DIAG_ERROR, "dead (node_stop)"
+        problems = [
+            f"{name} invalid ({rx.stream.reason.value})"
+            for name, rx in self.rx.frames.items()
+            if rx.stream.state is E2EState.INVALID
+        ]
+        app = self.app.counters() if hasattr(self.app, "counters") else {}
+        if app.get("fallback_active") and app.get("fallback_entries", 0) > 0:
+            problems.insert(0, "fallback: friction_only ABS, no regen")
+        if self.rejected_inputs:
+            problems.append(f"rejected {self.rejected_inputs} inputs (last: {self.last_rejected})")
+        if problems:
+            return DIAG_WARN, "; ".join(problems)
+        return DIAG_OK, "running"
+
+    def diagnostics_due(self, n: int, t_ns: int) -> bool:
+        """Whether cycle ``n`` publishes /diagnostics: every ``DIAG_EVERY_CYCLES`` cycles and
+        in the cycle the announcement changes (a fallback or an INVALID stream is announced
+        at once, and so is the recovery). Call once per cycle, after `cycle`."""
+        now = self.announcement(t_ns)
+        changed = self._announced is not None and now != self._announced
+        self._announced = now
+        return changed or n % DIAG_EVERY_CYCLES == 0
+
     def diagnostic_values(self) -> dict[str, float]:
         """Counters of the runtime, the receivers, the wire faults and the app."""
         values: dict[str, float] = dict(self.counters)
         for name, rxf in self.rx.frames.items():
-            values[f"e2e_errors.{name}"] = rxf.errors
+            st = rxf.stream
+            values[f"e2e_errors.{name}"] = st.errors  # corrupt or out-of-sequence frames
+            values[f"e2e_lost.{name}"] = st.lost  # frame slots without a (new) frame
+            values[f"e2e_state.{name}"] = int(st.state)  # 0 nodata 1 init 2 valid 3 invalid
+            values[f"e2e_invalid.{name}"] = st.invalid_entries  # times the stream went INVALID
         values["frames_dropped_by_fault"] = self.tx.dropped
         return values | self.app.counters()

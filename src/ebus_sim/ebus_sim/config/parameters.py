@@ -10,6 +10,7 @@ a list of values).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,8 @@ def node_parameters(
     for node in ("bcu", "mcu", "vcu"):
         params[node]["can_faults"] = json.dumps(scenario.frame_faults_of(node.upper()))
         params[node]["stop_at_s"] = float(scenario.stop_at_s(node))
+        if scenario.kills(node):  # only then: recordings of other runs keep their parameters
+            params[node]["stop_kill"] = True
     # The ECUs do not set use_sim_time: in lockstep their cycle time comes from the gate (the
     # stamps of their inputs), and a /clock subscription per ECU would cost three extra rclpy
     # callbacks per cycle for nothing but log time stamps.
@@ -97,7 +100,21 @@ def parse_param(text: str) -> tuple[str, str, list[Any]]:
     vals = [yaml.safe_load(v) for v in values.split(",") if v != ""]
     if not vals:
         raise ValueError(f"--param {text!r}: no values")
+    for v in vals:
+        if _non_finite(v):
+            raise ValueError(f"--param {text!r}: {node}.{name} = {v}: not a finite number")
     return node, name, vals
+
+
+#: What a user may type for a non-finite number (YAML's own spellings and Python's)
+_NON_FINITE_WORDS = {"nan", ".nan", "inf", "+inf", "-inf", ".inf", "+.inf", "-.inf"}
+_NON_FINITE_WORDS |= {"infinity", "+infinity", "-infinity"}
+
+
+def _non_finite(v: Any) -> bool:
+    if isinstance(v, float):
+        return not math.isfinite(v)
+    return isinstance(v, str) and v.strip().lower() in _NON_FINITE_WORDS
 
 
 def parse_overrides(texts: list[str] | None) -> dict[str, dict[str, Any]]:

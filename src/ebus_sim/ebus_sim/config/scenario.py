@@ -26,7 +26,8 @@ class ScenarioError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # NaN and infinities are refused as such ("not a finite number"), not by a range check
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Vehicle(_Strict):
@@ -78,9 +79,14 @@ class Driver(_Strict):
 
 
 class NodeStop(_Strict):
+    """The ECU ``node`` dies at ``at_s``: its frames stop, its output lines de-energise.
+    ``kill``: its process is really killed (SIGKILL), in a ``--processes --mode realtime`` run
+    only (in lockstep the others would wait for the dead node's next cycle)."""
+
     kind: Literal["node_stop"]
     node: Literal[ECU_NODES]
     at_s: float = Field(ge=0)
+    kill: bool = False
 
 
 class FrameDrop(_Strict):
@@ -89,6 +95,7 @@ class FrameDrop(_Strict):
     probability: float = Field(1.0, ge=0, le=1)
     seed: int = 0
     at_s: float = Field(0.0, ge=0)
+    duration_s: float | None = Field(None, gt=0, le=120)  # None: to the end of the run
 
 
 class FrameDelay(_Strict):
@@ -104,6 +111,7 @@ class FrameCorrupt(_Strict):
     probability: float = Field(1.0, ge=0, le=1)
     seed: int = 0
     at_s: float = Field(0.0, ge=0)
+    duration_s: float | None = Field(None, gt=0, le=120)  # None: to the end of the run
 
 
 class SensorStuck(_Strict):
@@ -169,6 +177,24 @@ class Scenario(_Strict):
                 out.append(f.model_dump())
         return out
 
+    def kills(self, node: str) -> bool:
+        """Whether a node_stop of ``node`` is a real process kill."""
+        return any(f.kind == "node_stop" and f.node == node and f.kill for f in self.faults)
+
+    def refuse_unsupported(self, engine: str, mode: str, processes: bool) -> None:
+        """ValueError naming the fault an engine cannot honour (never ignored)."""
+        for i, f in enumerate(self.faults):
+            if (
+                f.kind == "node_stop"
+                and f.kill
+                and not (engine == "graph" and processes and mode == "realtime")
+            ):
+                raise ValueError(
+                    f"faults[{i}]: node_stop kill of {f.node} needs --engine graph --processes "
+                    "--mode realtime (a killed process cannot answer a lockstep cycle, and in "
+                    "one process it would kill the run)"
+                )
+
     def stop_at_s(self, node: str) -> float:
         times = [f.at_s for f in self.faults if f.kind == "node_stop" and f.node == node]
         return min(times) if times else -1.0
@@ -198,9 +224,14 @@ def format_validation_error(err: ValidationError) -> str:
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
+        elif e["type"] == "finite_number":
+            msg = f"{e.get('input')!r} is not a finite number"
         elif e["type"] == "literal_error":
             msg = f"invalid value {e.get('input')!r}: {msg}"
-        lines.append(f"{loc or '(top level)'}: {msg}")
+        if not loc and e["type"] == "value_error":
+            lines.append(msg)  # a whole-model check: its message names the key itself
+        else:
+            lines.append(f"{loc or '(top level)'}: {msg}")
     return "; ".join(lines)
 
 
@@ -263,7 +294,14 @@ def parse(text: str, default_name: str = "scenario") -> Scenario:
 def load(name_or_path: str) -> tuple[Scenario, str]:
     """Load and validate a scenario by file path or shipped name; returns (scenario, YAML text)."""
     path = resolve(name_or_path)
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
+        ) from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     try:
         return parse(text, default_name=path.stem), text
     except ScenarioError as exc:

@@ -40,6 +40,7 @@ class GraphRun:
     wall_s: float
     cycles: int
     diagnostics: dict[str, dict[str, float]] = field(default_factory=dict)
+    exit_codes: dict[str, int] = field(default_factory=dict)  # --processes: per node process
 
     @property
     def real_time_factor(self) -> float:
@@ -148,6 +149,8 @@ def run_in_process(
                 n.stop()  # realtime ECUs would otherwise go on cycling on their timers
         ecus = [n for n in nodes.values() if hasattr(n, "diagnostic_values")]
         if recorder is not None:
+            if getattr(recorder, "error", None) is not None:
+                raise recorder.error  # a write failed (disk full): the recording is cut there
             _drain_recorder(executor, recorder, plant.cycle + 1, mode, len(ecus))
         diags = {
             name: n.diagnostic_values()
@@ -213,6 +216,8 @@ def _drain_recorder(executor, recorder, cycles: int, mode: str, diag_nodes: int)
         expected[DIAGNOSTICS.name] = diag_nodes * ((cycles - 1) // DIAG_EVERY_CYCLES + 1)
     deadline = time.monotonic() + STALL_TIMEOUT_S
     while any(recorder.counts.get(name, 0) < k for name, k in expected.items()):
+        if recorder.error is not None:
+            raise recorder.error
         if time.monotonic() > deadline:
             missing = {
                 n: (recorder.counts.get(n, 0), k)
@@ -245,6 +250,7 @@ def run_processes(
     elsewhere (`ebus record`) the nodes wait for before they publish. ``live``
     (live.run.LiveOptions): an `ebus live` process too, a recorder the nodes wait for.
     """
+    scenario.refuse_unsupported("graph", mode, True)  # a node_stop kill needs realtime
     recorders = (1 if record_to is not None else 0) + external_recorders + (live is not None)
     params = graph_parameters(scenario, strategy, mode, overrides, recorders)
     procs: dict[str, subprocess.Popen] = {}
@@ -276,9 +282,12 @@ def run_processes(
                 procs[node] = subprocess.Popen(cmd, env=run_env, stdout=out, text=True)
             t0 = time.monotonic()
             plant = procs["plant"]
+            killed = {n for n in ("bcu", "mcu", "vcu") if params[n].get("stop_kill")}
             while plant.poll() is None:
                 for name, p in procs.items():
                     if name != "plant" and p.poll() is not None:
+                        if name in killed and p.returncode == -signal.SIGKILL:
+                            continue  # the scenario's node_stop kill: expected
                         raise GraphError(f"node process {name} exited with status {p.returncode}")
                 if time.monotonic() - t0 > timeout_s:
                     raise GraphError(f"run did not end within {timeout_s:.0f} s")
@@ -293,11 +302,17 @@ def run_processes(
             for name, p in procs.items():
                 if name not in ("recorder", "live"):
                     _wait(p)
-            for rec in (procs.get("recorder"), procs.get("live")):
+            for name in ("recorder", "live"):
+                rec = procs.get(name)
                 if rec is not None and rec.poll() is None:
                     rec.send_signal(signal.SIGINT)
                     _wait(rec)
-    return GraphRun(timing["sim_s"], timing["wall_s"], timing["cycles"])
+        rec = procs.get("recorder")
+        if rec is not None and rec.returncode not in (0, None):
+            why = rec.stderr.read().strip().splitlines() if rec.stderr else []
+            raise GraphError(f"the recorder failed: {why[-1] if why else rec.returncode}")
+    codes = {name: p.returncode for name, p in procs.items()}
+    return GraphRun(timing["sim_s"], timing["wall_s"], timing["cycles"], exit_codes=codes)
 
 
 def _wait(p: subprocess.Popen, timeout_s: float = 10.0) -> None:
