@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from ebus_bcu.bcu import BcuInputs
     from ebus_bcu.params import BcuParams
     from ebus_bcu.stages.estimate import Estimate
@@ -113,6 +115,11 @@ def ramp(prev: float, target: float, rate: float, dt_s: float) -> float:
 
 def clip(x: float, lo: float, hi: float) -> float:
     return min(hi, max(lo, x))
+
+
+def mean_t_dyna_nm(wheels: Sequence[int], est: Estimate) -> float:
+    """The common part of ``wheels``' T_dyna: what the motor can give all of them alike."""
+    return sum(est.t_dyna_nm[i] for i in wheels) / len(wheels)
 
 
 def rear_wheel_torque_nm(shaft_nm: float, p: BcuParams) -> float:

@@ -24,6 +24,7 @@ from ebus_bcu.strategies.base import (
     Command,
     ControlMemory,
     clip,
+    mean_t_dyna_nm,
     rear_wheel_torque_nm,
     series_blend_ramp_nm,
     shaft_torque_nm,
@@ -61,7 +62,7 @@ class Proposed:
     ) -> float:
         """The per rear wheel torque the motor delivers in rear ABS (braking positive): the
         paper's allocation, the common part of the rear wheels' T_dyna (negative: it drives)."""
-        return sum(est.t_dyna_nm[i] for i in rear_abs) / len(rear_abs)
+        return mean_t_dyna_nm(rear_abs, est)
 
     def command(
         self,

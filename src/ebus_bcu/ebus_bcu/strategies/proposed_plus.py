@@ -8,7 +8,7 @@ steady torque as it can this cycle, and the dynamic part on top, within its rang
                                                  (AvailRegenTorque: torque, power, low-speed
                                                  fade, BMS charge limit) and VCU allowance
     share     S = min(max(min(T_st,rl, T_st,rr), 0), C)
-    motor     M = clip(S + mean(T_dyna of the rear wheels in ABS), 0, C)
+    motor     M = clip(S + mean(T_dyna of both rear wheels), 0, C)
     valves    P_i = T_opt,i - M                  (each rear wheel)
 
 The differential gives both rear wheels the same motor torque, so the motor's share is bounded
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import REAR, clip, rear_wheel_torque_nm
+from ebus_bcu.strategies.base import REAR, clip, mean_t_dyna_nm, rear_wheel_torque_nm
 from ebus_bcu.strategies.proposed import Proposed
 
 if TYPE_CHECKING:
@@ -52,8 +52,7 @@ def motor_share_nm(
     capacity = max(rear_wheel_torque_nm(sup.shaft_min_nm, p), 0.0)
     steady = min(rear_steady_nm(i, est, memory) for i in REAR)
     share = clip(steady, 0.0, capacity)
-    dyna = sum(est.t_dyna_nm[i] for i in rear_abs) / len(rear_abs)
-    return clip(share + dyna, 0.0, capacity)
+    return clip(share + mean_t_dyna_nm(rear_abs, est), 0.0, capacity)
 
 
 class ProposedPlus(Proposed):
