@@ -16,6 +16,7 @@ from rclpy.duration import Duration
 from ebus_msgs_py import topics as T
 from ebus_sim.recording.reader import ebus_metadata, read_messages
 from ebus_sim.recording.recorder import CLOCK_WAIT_S, Recorder
+from helpers.ros import wait_matched
 from helpers.synth import sample_message
 
 ROWS = (T.CLOCK, T.PLANT_WHEELS, T.PLANT_ODOM, T.IO_IMU, T.CAN_BCU, T.CAN_MCU)
@@ -180,16 +181,6 @@ def talker(ros_context, executor):
     node = Node("talker", context=ros_context)
     executor.add_node(node)
     return node
-
-
-def wait_matched(executor, spin, pubs, proc) -> None:
-    ok = spin(
-        executor,
-        lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
-        or proc.poll() is not None,
-        30,
-    )
-    assert ok and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else ""
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

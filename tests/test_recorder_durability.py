@@ -23,6 +23,7 @@ from rclpy.serialization import serialize_message
 from ebus_msgs_py import topics as T
 from ebus_sim.recording.reader import read_messages, read_report
 from ebus_sim.recording.writer import DEFAULT_CHUNK_SIZE
+from helpers.ros import wait_matched
 from helpers.synth import sample_message
 
 # stamped topics only: every message is written as it arrives (unstamped CAN waits up to 1 s for
@@ -65,16 +66,6 @@ def talker(ros_context, executor):
     executor.add_node(node)
     pubs = {r.name: node.create_publisher(r.msg_class, r.relative, r.qos_profile) for r in ROWS}
     return node, pubs
-
-
-def wait_matched(executor, spin, pubs, proc) -> None:
-    ok = spin(
-        executor,
-        lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
-        or proc.poll() is not None,
-        30,
-    )
-    assert ok and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else ""
 
 
 def publish_batch(pubs, start: int, count: int, ack_s: float) -> bool:

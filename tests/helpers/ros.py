@@ -28,3 +28,15 @@ def spin_until(executor, predicate: Callable[[], bool], timeout_s: float = 5.0) 
             return predicate()
         executor.spin_once(timeout_sec=0.01)
     return True
+
+
+def wait_matched(executor, spin, pubs, proc) -> None:
+    """Spin until every publisher in ``pubs`` has a subscriber (the recorder process ``proc``),
+    or the process died: then fail with its stderr."""
+    ok = spin(
+        executor,
+        lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
+        or proc.poll() is not None,
+        30,
+    )
+    assert ok and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else ""
