@@ -43,3 +43,57 @@ def test_axle_regulation_costs_a_uniform_road_nothing(bus, strategy):
     a = run_batch(scenario, strategy, overrides={"plant": plant})
     b = run_batch(scenario, strategy, overrides={**OFF, "plant": plant})
     assert a.metrics["stopping_distance_m"] <= 1.01 * b.metrics["stopping_distance_m"]
+
+
+# --- the axle regulation's own rules (strategies/axle.py), closed form ------------------------
+
+
+def test_limit_pair_holds_the_higher_wheel_to_the_lower_plus_the_allowance():
+    from ebus_bcu.strategies.axle import limit_pair
+
+    assert limit_pair(9000.0, 2000.0, 1000.0) == (3000.0, 2000.0)
+    assert limit_pair(2000.0, 9000.0, 0.0) == (2000.0, 2000.0)  # select-low
+    assert limit_pair(2500.0, 2000.0, 1000.0) == (2500.0, 2000.0)  # within: untouched
+
+
+def test_gma_allowance_grows_at_its_rate_up_to_its_maximum_and_restarts():
+    from ebus_bcu.params import load_bcu_params
+    from ebus_bcu.strategies.axle import gma_allowance_nm, rear_allowance_nm
+    from ebus_bcu.strategies.base import ControlMemory
+
+    p = load_bcu_params()
+    front_abs, none = (True, False, False, False), (False,) * 4
+    memory, allowances = ControlMemory(), []
+    for _ in range(300):  # 3 s with a front wheel in ABS
+        allowance, gma_s = gma_allowance_nm(memory, front_abs, p)
+        memory = ControlMemory(gma_s=gma_s)
+        allowances.append(allowance)
+    dt = p.cycle_s
+    assert allowances[0] == pytest.approx(p.gma_initial_nm + p.gma_rate_nm_per_s * dt)
+    assert allowances[49] == pytest.approx(p.gma_initial_nm + p.gma_rate_nm_per_s * 50 * dt)
+    assert allowances[-1] == p.gma_max_nm
+    assert gma_allowance_nm(memory, none, p) == (float("inf"), 0.0)  # no front ABS: restart
+    assert rear_allowance_nm((False, False, False, True), p) == p.rear_split_max_nm
+    assert rear_allowance_nm(front_abs, p) == float("inf")
+
+
+@pytest.mark.parametrize(
+    ("override", "target", "measured_high", "want"),
+    [
+        ("exhaust", None, 9000.0, ("exhaust", None)),  # its own release goes through
+        ("hold", None, 2500.0, ("hold", None)),  # a hold below the cap stays a hold
+        ("hold", None, 5000.0, (None, 3000.0)),  # a hold above the cap exhausts to it
+        ("inflate", None, 2500.0, (None, 3000.0)),  # an inflate goes up to the cap only
+        (None, 8000.0, 2500.0, (None, 3000.0)),  # a torque target is capped
+        (None, 2800.0, 2500.0, (None, 2800.0)),  # ... unless it is below the cap
+    ],
+)
+def test_rule_based_cap(override, target, measured_high, want):
+    from ebus_bcu.strategies.axle import cap_rule_based
+    from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
+
+    valve = {"inflate": VALVE_INFLATE, "hold": VALVE_HOLD, "exhaust": VALVE_EXHAUST, None: None}
+    targets, overrides = [target, None], [valve[override], None]
+    cap_rule_based((0, 1), 1000.0, (measured_high, 2000.0), (9000.0, 9000.0), targets, overrides)
+    assert (overrides[0], targets[0]) == (valve[want[0]], want[1])
+    assert (overrides[1], targets[1]) == (None, None)  # the lower wheel is never touched
