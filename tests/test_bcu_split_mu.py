@@ -65,16 +65,20 @@ def test_gma_allowance_grows_at_its_rate_up_to_its_maximum_and_restarts():
     front_abs, none = (True, False, False, False), (False,) * 4
     memory, allowances = ControlMemory(), []
     for _ in range(300):  # 3 s with a front wheel in ABS
-        allowance, gma_s = gma_allowance_nm(memory, front_abs, p)
+        allowance, gma_s = gma_allowance_nm(memory, front_abs, none, p)
         memory = ControlMemory(gma_s=gma_s)
         allowances.append(allowance)
     dt = p.cycle_s
     assert allowances[0] == pytest.approx(p.gma_initial_nm + p.gma_rate_nm_per_s * dt)
     assert allowances[49] == pytest.approx(p.gma_initial_nm + p.gma_rate_nm_per_s * 50 * dt)
     assert allowances[-1] == p.gma_max_nm
-    assert gma_allowance_nm(memory, none, p) == (float("inf"), 0.0)  # no front ABS: restart
-    assert rear_allowance_nm((False, False, False, True), p) == p.rear_split_max_nm
-    assert rear_allowance_nm(front_abs, p) == float("inf")
+    assert gma_allowance_nm(memory, none, none, p) == (float("inf"), 0.0)  # no front ABS
+    fl_out = (True, False, False, False)  # an excluded sensor: the actuation's rule instead
+    assert gma_allowance_nm(memory, front_abs, fl_out, p)[0] == float("inf")
+    rear_abs = (False, False, False, True)
+    assert rear_allowance_nm(rear_abs, none, p) == p.rear_split_max_nm
+    assert rear_allowance_nm(rear_abs, (False, False, True, False), p) == float("inf")
+    assert rear_allowance_nm(front_abs, none, p) == float("inf")
 
 
 @pytest.mark.parametrize(

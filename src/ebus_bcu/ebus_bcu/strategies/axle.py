@@ -35,19 +35,28 @@ if TYPE_CHECKING:
     from ebus_bcu.strategies.base import B4, ControlMemory
 
 
-def gma_allowance_nm(memory: ControlMemory, abs_active: B4, p: BcuParams) -> tuple[float, float]:
-    """(front left/right allowance [N m], the new GMA time [s]) for this cycle's ABS flags."""
+def gma_allowance_nm(
+    memory: ControlMemory, abs_active: B4, excluded: B4, p: BcuParams
+) -> tuple[float, float]:
+    """(front left/right allowance [N m], the new GMA time [s]) for this cycle's ABS flags.
+    None (inf) on an axle with an excluded wheel-speed sensor: the actuation already holds
+    that wheel below its partner (stages/actuate.py), and holding the partner to it in turn
+    would ratchet both brakes down."""
     if not (abs_active[FRONT[0]] or abs_active[FRONT[1]]):
         return math.inf, 0.0
     gma_s = memory.gma_s + p.cycle_s
-    if p.gma_rate_nm_per_s <= 0.0:
+    if p.gma_rate_nm_per_s <= 0.0 or excluded[FRONT[0]] or excluded[FRONT[1]]:
         return math.inf, gma_s
     return min(p.gma_initial_nm + p.gma_rate_nm_per_s * gma_s, p.gma_max_nm), gma_s
 
 
-def rear_allowance_nm(abs_active: B4, p: BcuParams) -> float:
+def rear_allowance_nm(abs_active: B4, excluded: B4, p: BcuParams) -> float:
     """Rear left/right allowance [N m] this cycle: the MIR limit while a rear wheel is under
-    ABS, none otherwise (then both follow the driver's demand anyway)."""
+    ABS, none otherwise (then both follow the driver's demand anyway) and none with an excluded
+    rear sensor (as `gma_allowance_nm`: measured, a stuck rear sensor on wet asphalt took
+    friction_only's stop from 24 m to 37 m)."""
+    if excluded[REAR[0]] or excluded[REAR[1]]:
+        return math.inf
     if abs_active[REAR[0]] or abs_active[REAR[1]]:
         return p.rear_split_max_nm
     return math.inf

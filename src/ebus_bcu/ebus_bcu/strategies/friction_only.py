@@ -63,9 +63,9 @@ class FrictionOnly:
             est.demand_nm[i] - (share if i in REAR else 0.0) if direct[i] is None else None
             for i in range(N_WHEELS)
         ]
-        gma, gma_s = gma_allowance_nm(memory, memory.abs_active, p)
+        gma, gma_s = gma_allowance_nm(memory, memory.abs_active, est.excluded, p)
         cap_rule_based(FRONT, gma, est.pneumatic_nm, est.demand_nm, target, direct)
-        rear = rear_allowance_nm(memory.abs_active, p)
+        rear = rear_allowance_nm(memory.abs_active, est.excluded, p)
         cap_rule_based(REAR, rear, est.pneumatic_nm, est.demand_nm, target, direct)
         mode = REQUEST_REGEN_BLEND if motor < 0.0 else REQUEST_NONE
         memory = replace(memory, regen_inhibit=regen_inhibit, gma_s=gma_s)

@@ -43,7 +43,7 @@ def front_targets_nm(
 ) -> tuple[float, float, float]:
     """(fl, fr) pneumatic targets and the new GMA time: T_opt of each front wheel, the higher
     within the yaw-moment build-up allowance of the lower (axle.py)."""
-    allowance, gma_s = gma_allowance_nm(memory, memory.abs_active, p)
+    allowance, gma_s = gma_allowance_nm(memory, memory.abs_active, est.excluded, p)
     fl, fr = limit_pair(*(phase_plane_target_nm(i, est, memory) for i in FRONT), allowance)
     return fl, fr, gma_s
 
@@ -90,7 +90,7 @@ class Proposed:
         delivered = rear_wheel_torque_nm(motor, p)
         t_rl, t_rr = limit_pair(
             *(phase_plane_target_nm(i, est, memory) for i in REAR),
-            rear_allowance_nm(memory.abs_active, p),
+            rear_allowance_nm(memory.abs_active, est.excluded, p),
         )
         rl, rr = t_rl - delivered, t_rr - delivered
         command = Command((fl, fr, rl, rr), (None,) * N_WHEELS, motor, mode)

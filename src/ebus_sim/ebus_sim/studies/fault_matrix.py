@@ -137,9 +137,12 @@ def outcome_of(result: Any, params: MetricParams | None = None) -> Outcome:
     yaw = np.asarray(s.yaw_rate_rad_s, dtype=float)
     heading = np.concatenate(([0.0], np.cumsum(0.5 * (yaw[1:] + yaw[:-1]) * np.diff(t))))
     m = result.metrics
+    distance = m["stopping_distance_m"]
+    if distance is None:  # not stopped within the scenario's duration: how far it got
+        distance = float(np.asarray(s.path_m, dtype=float)[-1])
     return Outcome(
         stopped=bool(v[-1] < STOP_SPEED_MPS),
-        distance_m=float(m["stopping_distance_m"]),
+        distance_m=float(distance),
         regen_j=float(m["regen_energy_j"]),
         longest_lock_s=longest_run_s(locked, t),
         heading_max_rad=float(np.max(np.abs(heading))),
