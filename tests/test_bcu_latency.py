@@ -90,7 +90,8 @@ def mismatch_run(strategy: str) -> tuple[dict, dict]:
 def test_belief_5_ms_truth_30_ms_friction_only_stops_without_lock() -> None:
     nominal, late = mismatch_run("friction_only")
     assert late["stopped"] and late["wheel_lock_s"] == 0.0
-    # measured (wet 50 laden, bus plant): 22.2 m nominal, 33.4 m with the slow valves (+51 %):
+    # measured (wet 50 laden, bus plant): 22.2 m nominal, 33.4 m with the slow valves (+51 %;
+    # since issue 14 22.4 -> 32.8 m, +46 %, with the rear regulation sparing a wheel in ABS):
     # the rule-based reapply pulses (10 ms) are shorter than a 30 ms solenoid's pull-in and the
     # valve swallows them, so the chambers stay low (an open problem of the rule-based ABS with
     # conventional valves; on the car-tyre plant it was 16.4 -> 15.4 m). Bound: +60 %.
@@ -101,9 +102,13 @@ def test_belief_5_ms_truth_30_ms_proposed_stops_with_bounded_lock() -> None:
     """Open issue: `proposed` believing 5 ms against conventional 30 ms solenoids (+ 3 ms hose)
     locks the front wheels; this records how much, so a regression shows. Measured (wet 50
     laden, valve_switch_s 0): stops at 16.69 m vs 14.48 m nominal (+15 %), wheel_lock_s 0.73
-    (with a belief matching 30 ms it did not lock on dry/wet: commit 72c7a49). Bounds: it
-    stops, < 20 % longer, locked < 1.0 s in all."""
+    (with a belief matching 30 ms it did not lock on dry/wet: commit 72c7a49). On the bus plant
+    before issue 14: 21.92 -> 25.97 m (+18 %). Since issue 14's axle regulation: 20.85 -> 27.31 m
+    (+31 %, no lock): holding the rear wheels to each other (and the front high wheel to the low)
+    costs the slow-valve case 3.4 m (rear) and 2 m (front); capping only a wheel that is not in
+    ABS itself spared it but let split mu turn the bus (266 deg of steering). An open problem for
+    the controls work. Bounds: it stops, < 35 % longer, locked < 1.0 s in all."""
     nominal, late = mismatch_run("proposed")
     assert late["stopped"]
-    assert late["stopping_distance_m"] < 1.20 * nominal["stopping_distance_m"]
+    assert late["stopping_distance_m"] < 1.35 * nominal["stopping_distance_m"]
     assert late["wheel_lock_s"] < 1.0

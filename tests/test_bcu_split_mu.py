@@ -98,6 +98,12 @@ def test_rule_based_cap(override, target, measured_high, want):
 
     valve = {"inflate": VALVE_INFLATE, "hold": VALVE_HOLD, "exhaust": VALVE_EXHAUST, None: None}
     targets, overrides = [target, None], [valve[override], None]
-    cap_rule_based((0, 1), 1000.0, (measured_high, 2000.0), (9000.0, 9000.0), targets, overrides)
+    measured, demand = (measured_high, 2000.0), (9000.0, 9000.0)
+    low_in_abs = (False, True, False, False)
+    cap_rule_based((0, 1), 1000.0, measured, demand, low_in_abs, targets, overrides)
     assert (overrides[0], targets[0]) == (valve[want[0]], want[1])
+    # a higher wheel under its own ABS is left to it
+    targets, overrides = [target, None], [valve[override], None]
+    cap_rule_based((0, 1), 1000.0, measured, demand, (True, True, False, False), targets, overrides)
+    assert (overrides[0], targets[0]) == (valve[override], target)
     assert (overrides[1], targets[1]) == (None, None)  # the lower wheel is never touched

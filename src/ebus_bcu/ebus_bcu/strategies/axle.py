@@ -16,8 +16,8 @@ does so that split adhesion does not turn the bus.
 
 Both act on the phase-plane strategies' torque targets (`limit_pair`) and on the rule-based
 valve commands (`cap_rule_based`: the higher wheel's measured torque, from its chamber pressure,
-is held to the lower wheel's plus the allowance). On a uniform road the two wheels of an axle
-brake alike and the limits do not bind.
+is held to the lower wheel's plus the allowance while it is not under ABS itself). On a uniform
+road the two wheels of an axle brake alike and the limits do not bind.
 """
 
 from __future__ import annotations
@@ -73,11 +73,16 @@ def cap_rule_based(
     allowance_nm: float,
     torque_nm: Sequence[float],
     demand_nm: Sequence[float],
+    abs_active: B4,
     targets: list[float | None],
     overrides: list[int | None],
 ) -> None:
     """Hold the higher wheel of ``pair`` to the lower one's measured torque plus
-    ``allowance_nm`` (rule-based ABS, which commands valves).
+    ``allowance_nm`` (rule-based ABS, which commands valves), while the higher wheel is not
+    under ABS itself: on split adhesion that is the high-adhesion wheel, whose pressure would
+    rise with the driver's; a wheel under its own ABS cycle is governed by it. (Holding each of
+    two cycling wheels to the other ratchets both down when the reapply pulses are slow:
+    conventional 30 ms solenoids took friction_only's wet stop from 33 m to 57 m.)
 
     ``torque_nm`` is each wheel's measured brake torque (chamber pressure times K_b); ``targets``
     (None = the driver's demand, ``demand_nm``) and ``overrides`` (valve commands) are the
@@ -90,7 +95,7 @@ def cap_rule_based(
     i, j = pair
     high, low = (i, j) if torque_nm[i] >= torque_nm[j] else (j, i)
     cap = torque_nm[low] + allowance_nm
-    if overrides[high] == VALVE_EXHAUST:
+    if abs_active[high] or overrides[high] == VALVE_EXHAUST:
         return
     if overrides[high] == VALVE_HOLD and torque_nm[high] <= cap:
         return

@@ -64,9 +64,10 @@ class FrictionOnly:
             for i in range(N_WHEELS)
         ]
         gma, gma_s = gma_allowance_nm(memory, memory.abs_active, est.excluded, p)
-        cap_rule_based(FRONT, gma, est.pneumatic_nm, est.demand_nm, target, direct)
+        active = memory.abs_active
+        cap_rule_based(FRONT, gma, est.pneumatic_nm, est.demand_nm, active, target, direct)
         rear = rear_allowance_nm(memory.abs_active, est.excluded, p)
-        cap_rule_based(REAR, rear, est.pneumatic_nm, est.demand_nm, target, direct)
+        cap_rule_based(REAR, rear, est.pneumatic_nm, est.demand_nm, active, target, direct)
         mode = REQUEST_REGEN_BLEND if motor < 0.0 else REQUEST_NONE
         memory = replace(memory, regen_inhibit=regen_inhibit, gma_s=gma_s)
         return memory, Command(tuple(target), tuple(direct), motor, mode)
