@@ -28,19 +28,17 @@ DEFAULT_CELLS = [("wet_asphalt", c.name, "proposed") for c in fm.CASES] + [
 
 #: Cells of the full matrix outside a bound, as measured (issue 16, again after issue 14's axle
 #: regulation), for the control law: a stuck wheel-speed sensor on snow turns the bus by 3.3-9 deg
-#: (no steering driver in these runs) and costs 11-16 % of stopping distance; on wet with
-#: friction_only a stuck rr sensor costs 10.8 %.
+#: (no steering driver in these runs) and costs 11-14 % of stopping distance.
 KNOWN_MISSES = {
-    ("wet_asphalt", "sensor_stuck rr", "friction_only"): "24.42 m vs 22.04 m",
     ("snow", "sensor_stuck fl", "proposed"): "heading 6.5 deg",
     ("snow", "sensor_stuck fl", "proposed_plus"): "heading 6.4 deg",
     ("snow", "sensor_stuck fr", "proposed"): "66.69 m vs 59.80 m, heading 8.3 deg",
     ("snow", "sensor_stuck fr", "proposed_plus"): "heading 8.9 deg",
-    ("snow", "sensor_stuck fr", "friction_only"): "heading 4.1 deg",
+    ("snow", "sensor_stuck fr", "friction_only"): "heading 3.5 deg",
     ("snow", "sensor_stuck rl", "proposed"): "66.16 m vs 59.80 m, heading 3.3 deg",
-    ("snow", "sensor_stuck rl", "friction_only"): "76.10 m vs 68.39 m",
+    ("snow", "sensor_stuck rl", "friction_only"): "77.10 m vs 68.75 m",
     ("snow", "sensor_stuck rr", "proposed"): "67.70 m vs 59.80 m, heading 4.2 deg",
-    ("snow", "sensor_stuck rr", "friction_only"): "79.32 m vs 68.39 m, heading 3.5 deg",
+    ("snow", "sensor_stuck rr", "friction_only"): "78.48 m vs 68.75 m, heading 3.4 deg",
 }
 
 _BASELINES: dict[str, dict[str, fm.Outcome]] = {}  # surface -> strategy -> fault-free
