@@ -196,11 +196,9 @@ def pneumatic_now_nm(inp: BcuInputs, p: BcuParams) -> F4:
     return (a, b, c, d)
 
 
-def brake_torque_now_nm(inp: BcuInputs, p: BcuParams, pneu_now: F4 | None = None) -> list[float]:
-    """Brake torque on each wheel now: pneumatic from the pressure sensors + the motor's
-    reported share on the rear (0 without a valid MCU status)."""
-    if pneu_now is None:
-        pneu_now = pneumatic_now_nm(inp, p)
+def brake_torque_now_nm(inp: BcuInputs, p: BcuParams, pneu_now: F4) -> list[float]:
+    """Brake torque on each wheel now: ``pneu_now`` (`pneumatic_now_nm`, from the pressure
+    sensors) + the motor's reported share on the rear (0 without a valid MCU status)."""
     motor_wheel_now = rear_wheel_torque_nm(inp.mcu_actual_torque_nm, p) if inp.mcu_valid else 0.0
     return [pneu_now[i] + (motor_wheel_now if i in REAR else 0.0) for i in range(N_WHEELS)]
 
