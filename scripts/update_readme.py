@@ -6,7 +6,7 @@ and optionally the results, robustness, R13 and bench blocks from files written 
 page is stale.
 
 A block sits between `<!-- NAME:start -->` and `<!-- NAME:end -->` in the page BLOCKS names:
-- topic-table (docs/INTERFACES.md): `ebus topics --markdown`;
+- topic-table (README.md and docs/INTERFACES.md): `ebus topics --markdown`;
 - results (docs/RESULTS.md): the results table of every strategy, its reading, the sensor-error
   results (the figures follow the block and are not part of it);
 - robustness (docs/RESULTS.md): the `ebus robustness --markdown` table (ECU beliefs wrong);
@@ -27,9 +27,9 @@ from ebus_msgs_py.topics import markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# block name -> page (relative to the repository root) that holds it
+# block name -> page (relative to the repository root) that holds it, or pages
 BLOCKS = {
-    "topic-table": "docs/INTERFACES.md",
+    "topic-table": ("README.md", "docs/INTERFACES.md"),
     "results": "docs/RESULTS.md",
     "robustness": "docs/RESULTS.md",
     "r13-summary": "README.md",
@@ -74,13 +74,15 @@ def main() -> None:
         bodies["regen-mc"] = args.regen_mc.read_text()
     stale = []
     for name, body in bodies.items():
-        page = ROOT / BLOCKS[name]
-        text = page.read_text()
-        new = replace_section(text, name, body, BLOCKS[name])
-        if new != text:
-            stale.append(f"{BLOCKS[name]} ({name})")
-            if not args.check:
-                page.write_text(new)
+        pages = BLOCKS[name] if isinstance(BLOCKS[name], tuple) else (BLOCKS[name],)
+        for rel in pages:
+            page = ROOT / rel
+            text = page.read_text()
+            new = replace_section(text, name, body, rel)
+            if new != text:
+                stale.append(f"{rel} ({name})")
+                if not args.check:
+                    page.write_text(new)
     if args.check and stale:
         sys.exit("stale: " + ", ".join(stale) + " (run scripts/update_readme.py)")
 

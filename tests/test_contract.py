@@ -64,8 +64,8 @@ def test_no_topic_name_literal_outside_the_contract_package():
     assert not offenders, "topic names spelled outside ebus_msgs_py:\n" + "\n".join(offenders)
 
 
-# The topic table's page (scripts/update_readme.py writes it there); the README links to it.
-TOPIC_TABLE_PAGE = ROOT / "docs" / "INTERFACES.md"
+# The topic table's pages (scripts/update_readme.py writes both from the code).
+TOPIC_TABLE_PAGES = (ROOT / "README.md", ROOT / "docs" / "INTERFACES.md")
 TOPIC_MARKERS = ("<!-- topic-table:start -->\n", "<!-- topic-table:end -->")
 
 
@@ -75,13 +75,13 @@ def _doc_pages() -> list[Path]:
 
 def test_docs_topic_table_is_generated_from_the_table():
     start, end = TOPIC_MARKERS
-    text = TOPIC_TABLE_PAGE.read_text()
-    assert text.count(start) == 1 and text.count(end) == 1, "docs/INTERFACES.md lacks the markers"
-    section = text.split(start, 1)[1].split(end, 1)[0]
-    assert section == markdown_table(), "topic table is stale: run scripts/update_readme.py"
-    copies = [p.name for p in _doc_pages() if p != TOPIC_TABLE_PAGE and start in p.read_text()]
-    assert not copies, f"a second topic table, not checked: {copies}"
-    assert "](docs/INTERFACES.md" in (ROOT / "README.md").read_text(), "README must link to it"
+    for page in TOPIC_TABLE_PAGES:
+        text = page.read_text()
+        assert text.count(start) == 1 and text.count(end) == 1, f"{page.name} lacks the markers"
+        section = text.split(start, 1)[1].split(end, 1)[0]
+        assert section == markdown_table(), f"{page.name}: stale, run scripts/update_readme.py"
+    copies = [p.name for p in _doc_pages() if p not in TOPIC_TABLE_PAGES and start in p.read_text()]
+    assert not copies, f"a topic table not checked: {copies}"
 
 
 def test_readme_names_the_two_commands_and_links_every_docs_page():

@@ -156,3 +156,79 @@ def test_ground_truth_topics_are_published_only_by_the_plant():
     for t in TOPIC_TABLE:
         if t.kind == "plant":
             assert t.publisher == "plant"
+
+
+class LateEcus:
+    """Plays BCU and MCU in realtime: answers each wheel-speed sample ``delay_s`` of wall time
+    later (an overloaded ECU), up to the sample of cycle ``last`` (then it is dead)."""
+
+    def __init__(self, node, delay_s, last):
+        import collections
+        import time
+
+        self.node, self.delay_s, self.last, self.clock = node, delay_s, last, time.monotonic
+        self.pending = collections.deque()
+        self.pubs = {
+            t.name: node.create_publisher(t.msg_class, t.relative, t.qos_profile)
+            for t in (IO_VALVE_CMD, IO_MOTOR_TORQUE_CMD)
+        }
+        node.create_subscription(
+            IO_WHEEL_SPEED.msg_class,
+            IO_WHEEL_SPEED.relative,
+            self.on_sample,
+            IO_WHEEL_SPEED.qos_profile,
+        )
+        node.create_timer(0.001, self.answer_due)
+
+    def on_sample(self, msg):
+        t_ns = stamp_to_ns(msg.header.stamp)
+        if t_ns <= self.last * CYCLE_NS:
+            self.pending.append((self.clock() + self.delay_s, t_ns))
+
+    def answer_due(self):
+        while self.pending and self.pending[0][0] <= self.clock():
+            _, t_ns = self.pending.popleft()
+            self.pubs[IO_VALVE_CMD.name].publish(joint_state(t_ns, WHEELS, position=(1,) * 4))
+            self.pubs[IO_MOTOR_TORQUE_CMD.name].publish(
+                joint_state(t_ns, MOTOR_CHANNEL, effort=[-300.0])
+            )
+
+
+@pytest.mark.parametrize(
+    ("last", "waits", "misses"),
+    [
+        (10**6, "every step", 0),  # late but alive: every step held, none taken without it
+        (10, "until it died", 1),  # dies after cycle 10: one step taken without it, then no wait
+        (-1, "none", 0),  # never answered: never waited for
+    ],
+)
+def test_realtime_plant_holds_its_step_for_late_answers(
+    ros_context, executor, spin, last, waits, misses
+):
+    """A realtime step is held (up to ANSWER_HOLD_S) for the answers to the sample last
+    published, taken as soon as they arrive, and counted; an ECU that stops answering costs
+    one held step, then is not waited for."""
+    from rclpy.node import Node
+
+    from ebus_plant.plant_node import ANSWER_HOLD_S, PlantNode
+
+    delay_s = 0.025  # later than a slot, shorter than the hold
+    assert 0.01 < delay_s < ANSWER_HOLD_S
+    ecus = LateEcus(Node("late_ecus", context=ros_context), delay_s, last)
+    executor.add_node(ecus.node)
+    plant = PlantNode(
+        context=ros_context, parameter_overrides=plant_overrides(mode="realtime", duration_s=0.3)
+    )
+    executor.add_node(plant)
+    assert spin(executor, lambda: plant.done, 30.0)
+    steps = plant.cycle
+    assert steps == 30
+    for ecu in ("bcu", "mcu"):
+        held, missed = plant.timing[f"answer_waits.{ecu}"], plant.timing[f"answer_misses.{ecu}"]
+        assert missed == misses, ecu
+        if waits == "every step":
+            assert held >= steps - 2, (ecu, held)  # the first sample or two may beat the slot
+        elif waits == "until it died":
+            assert 5 <= held <= last + 1, (ecu, held)
+        else:
+            assert held == 0, ecu

@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ebus_msgs_py.ecu_node import cycle_of_stamp, declare_run_params, run_node
+from ebus_msgs_py.ecu_runtime import DIAG_EVERY_CYCLES
 from ebus_msgs_py.io import InputError, can_cycle_message, read_joint
 from ebus_msgs_py.lockstep import CycleGate
 from ebus_msgs_py.ros_params import declare_params
@@ -62,7 +63,23 @@ PUBLISHED = (
     CAN_BMS,
 )
 COMMANDS = (IO_VALVE_CMD, IO_MOTOR_TORQUE_CMD)
+#: Realtime: the ECU answering each command line (its topic's publisher in the topic table).
+ANSWERING_ECU = {t.name: t.publisher for t in COMMANDS}
+#: Realtime: the longest a step is held for the ECUs' answers to the last sample [s] (assumed:
+#: five cycles, longer than the timer slips measured on a loaded 2-core host, ~30 ms).
+ANSWER_HOLD_S = 0.05
 START_TIMEOUT_S = 30.0  # wall time to wait for the graph's subscribers before starting anyway
+
+
+def realtime_note(timing: dict[str, int], cycles: int) -> str:
+    """The rig's timing counters in one line (the plant's /diagnostics message)."""
+    ecus = list(dict.fromkeys(ANSWERING_ECU.values()))
+    held = ", ".join(f"{e} {timing[f'answer_waits.{e}']}" for e in ecus)
+    missed = ", ".join(f"{e} {timing[f'answer_misses.{e}']}" for e in ecus)
+    return (
+        f"realtime: {timing['deadline_misses']} slots missed in {cycles} cycles; "
+        f"steps held for answers: {held}; answers missed: {missed}"
+    )
 
 
 def declare_plant_parameters(node: Node) -> PlantParams:
@@ -97,6 +114,17 @@ class PlantNode(Node):
         self.finished = Future()  # completes when the run is over (for spin_until_future_complete)
         self.cycle = 0
         self.wall_start = time.monotonic()
+        # Realtime rig timing (see `_on_timer`): the sample cycle each command line last answered,
+        # whether its ECU answers at all (not since a step it missed), a step held for answers,
+        # and the counters announced on /diagnostics.
+        self._answered = {t.name: -1 for t in COMMANDS}
+        self._answering = {t.name: False for t in COMMANDS}
+        self._held = 0  # slots the next step has been held for
+        self.answer_hold_slots = round(ANSWER_HOLD_S / CYCLE_S)
+        self.timing = {"deadline_misses": 0}
+        for ecu in ANSWERING_ECU.values():
+            self.timing[f"answer_waits.{ecu}"] = 0
+            self.timing[f"answer_misses.{ecu}"] = 0
         for t in COMMANDS:
             self.create_subscription(
                 t.msg_class, t.relative, lambda m, n=t.name: self._on_cmd(n, m), t.qos_profile
@@ -138,7 +166,8 @@ class PlantNode(Node):
         if self.mode == "realtime":
             self._timer = self.create_timer(CYCLE_S, self._on_timer)
 
-    def _apply(self, name: str, msg) -> None:
+    def _apply(self, name: str, msg) -> bool:
+        """Take one command; False (counted, logged) when it cannot be used."""
         try:
             if name == IO_VALVE_CMD.name:
                 vals = read_joint(msg, WHEELS, "position", name)
@@ -149,13 +178,19 @@ class PlantNode(Node):
             self.rejected_inputs += 1
             self.last_rejected = str(exc)
             self.get_logger().warning(f"rejected {name}: {exc}", throttle_duration_sec=1.0)
+            return False
+        return True
 
     def _on_cmd(self, name: str, msg) -> None:
         if self.mode == "lockstep":
             self.gate.put_io(name, cycle_of_stamp(msg.header.stamp), msg)
             self._drain()
-        else:
-            self._apply(name, msg)
+        elif self._apply(name, msg):
+            answered = cycle_of_stamp(msg.header.stamp)
+            self._answered[name] = max(self._answered[name], answered)
+            self._answering[name] = True
+            if self._held and not self._unanswered():
+                self._realtime_step()
 
     def _drain(self) -> None:
         while not self.done and self.gate.ready():
@@ -164,11 +199,48 @@ class PlantNode(Node):
                 self._apply(name, msg)
             self._advance()
 
+    def _unanswered(self) -> list[str]:
+        """Command lines whose ECU answers but has not yet answered the sample last published."""
+        return [n for n, a in self._answered.items() if self._answering[n] and a < self.cycle]
+
     def _on_timer(self) -> None:
+        """A realtime slot, every CYCLE_S of wall time, as on a HIL rig, with one difference.
+
+        A rig that cannot keep up (an overloaded host: Python timers slip) would step with the
+        commands of an earlier sample, adding a cycle of loop delay that the bus does not have
+        (the ABS then stops measurably longer). So a step whose answers are not in yet is held,
+        up to one more slot, and taken as soon as they arrive: simulated time stretches instead
+        (the real-time factor drops). Every held step is counted (``answer_waits.<ecu>``), and
+        so is a step taken without an answer after the whole slot (``answer_misses.<ecu>``:
+        the ECU missed its deadline; it is not waited for again until it answers), and every
+        slot the rig did not step in (``deadline_misses``). An ECU that never answered, or is
+        dead, is not waited for.
+        """
         if not self.done:
-            self._advance()
+            late = self._unanswered()
+            if not late:
+                self._realtime_step()
+            elif self._held < self.answer_hold_slots:
+                if not self._held:
+                    for name in late:
+                        self.timing[f"answer_waits.{ANSWERING_ECU[name]}"] += 1
+                self._held += 1
+            else:
+                for name in late:
+                    self.timing[f"answer_misses.{ANSWERING_ECU[name]}"] += 1
+                    self._answering[name] = False
+                self._realtime_step()
         if self.done and self._timer is not None:
             self._timer.cancel()
+
+    def _realtime_step(self) -> None:
+        self._held = 0
+        self._advance()
+        if self.cycle > 1:  # slots since the first step that the rig did not step in
+            slots = round((time.monotonic() - self.wall_first) / CYCLE_S) + 1
+            self.timing["deadline_misses"] = max(self.timing["deadline_misses"], slots - self.cycle)
+        if self.done or self.cycle % DIAG_EVERY_CYCLES == 0:
+            self.diag_pub.publish(self._diagnostics(self.cycle * CYCLE_NS))
 
     def _advance(self) -> None:
         """Every ECU has answered the cycle last published: end the run or integrate on."""
@@ -195,7 +267,8 @@ class PlantNode(Node):
         """Wait until every subscriber acknowledged everything published (before exit)."""
         from rclpy.duration import Duration
 
-        return all(p.wait_for_all_acked(Duration(seconds=timeout_s)) for p in self.pubs.values())
+        pubs = [*self.pubs.values(), self.diag_pub]
+        return all(p.wait_for_all_acked(Duration(seconds=timeout_s)) for p in pubs)
 
     def _publish_cycle(self) -> None:
         n = self.cycle
@@ -218,12 +291,16 @@ class PlantNode(Node):
         arr = DiagnosticArray()
         arr.header.stamp = ns_to_stamp(t_ns)
         st = DiagnosticStatus(name=self.get_name(), hardware_id="plant")
-        st.level = DiagnosticStatus.WARN
-        st.message = f"rejected {self.rejected_inputs} inputs (last: {self.last_rejected})"
-        st.values = [
-            KeyValue(key="rejected_inputs", value=str(self.rejected_inputs)),
-            KeyValue(key="cycles", value=str(self.cycle)),
-        ]
+        values = {"rejected_inputs": self.rejected_inputs, "cycles": self.cycle}
+        st.level = DiagnosticStatus.WARN if self.rejected_inputs else DiagnosticStatus.OK
+        notes = [f"rejected {self.rejected_inputs} inputs (last: {self.last_rejected})"]
+        if self.mode == "realtime":
+            values |= self.timing
+            if any(self.timing.values()):
+                st.level = DiagnosticStatus.WARN
+            notes.append(realtime_note(self.timing, self.cycle))
+        st.message = "; ".join(notes) if self.rejected_inputs else notes[-1]
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr.status = [st]
         return arr
 

@@ -67,6 +67,10 @@ def summary(o: RunOutcome) -> str:
         f"  wall {o.wall_s:.2f} s for {o.sim_s:.2f} s simulated (real-time factor "
         f"{o.real_time_factor:.1f})",
     ]
+    if o.mode == "realtime":
+        from ebus_sim.analysis.diagnostics import timing_line
+
+        lines.append(timing_line(o.timing) or "  realtime           no timing counters recorded")
     if o.mcap:
         lines.append(f"  recording {o.mcap}")
     return "\n".join(lines)

@@ -6,7 +6,7 @@ import os
 import tempfile
 from collections.abc import Mapping
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,9 @@ class RunOutcome:
     mode: str
     processes: bool
     series: Any = None  # analysis.series.RunSeries of the run
+    #: realtime graph runs: the timing counters the nodes announced on /diagnostics
+    #: (analysis.diagnostics.realtime_timing), else {}
+    timing: dict[str, dict[str, int]] = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -82,6 +85,11 @@ def run_scenario(
         )
         series = series_from_mcap(out_path)
         metrics = compute_metrics(series)
+        timing = {}
+        if mode == "realtime":
+            from ebus_sim.analysis.diagnostics import last_diagnostics, realtime_timing
+
+            timing = realtime_timing(last_diagnostics(out_path))
         sim_s = res.sim_s if res.sim_s == res.sim_s else float(series.t_s[-1])
         return RunOutcome(
             scenario,
@@ -94,6 +102,7 @@ def run_scenario(
             mode,
             processes,
             series,
+            timing,
         )
     finally:
         if tmpdir is not None:
