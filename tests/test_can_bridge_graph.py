@@ -1,15 +1,18 @@
 """HIL step: the MCU run outside ROS on a python-can bus, bridged into the realtime graph, stops the
-bus like the all-ROS graph (medians within 5 % in distance, 10 % in time and MFDD).
+bus like the all-ROS graph (medians within 5 % in distance, stopping time and MFDD).
 
 Figures are compared as medians over three runs of each: a realtime run is not reproducible
-(the ECUs' timers run free against the plant's, and under load any of them misses ticks), so
-single stops scatter. Since the BCU integrates the real interval between sensor samples
-(`ebus_bcu.stages.estimate.sample_interval_s`) they scatter little (wet asphalt laden: 22.6-23.7 m
-in realtime against 21.9 m in a batch run); before, a BCU that missed 6 % of the plant's samples
-integrated too little deceleration, its reference speed ran 0.8 m/s high and stops took
-23-37 m. A median ignores one odd stop in three. Every run must stop, regenerate, pass its
-messages through the bridge without echo conflicts, and stop within 15 % of the ROS runs'
-median (room for an overloaded machine).
+(the ECUs' timers run free against the plant's, and the CAN hops between them vary). Two
+changes made them scatter little. The BCU integrates the real interval between sensor samples
+(`ebus_bcu.stages.estimate.sample_interval_s`); before, a BCU that missed 6 % of the plant's
+samples had a reference speed 0.8 m/s high and stops took 23-37 m. And the rig holds a step
+until the ECUs have answered the sample it last published (ebus_plant.plant_node `_on_timer`);
+before, under CI load the bench MCU's answers (its own thread, behind the bridge) missed the
+plant's step more often than the ROS MCU's and the bench medians were 8 % longer (22.9 m
+against 21.3 m). Measured since, eight realtime stops on wet asphalt laden: all-ROS 20.84-21.02
+m, bench 20.52-20.94 m, stopping time 2.94-3.06 s, against 20.85 m and 3.02 s in lockstep. Every
+run must stop, regenerate, pass its messages through the bridge without echo conflicts, and
+stop within 15 % of the ROS runs' median (room for an overloaded machine).
 
 Both runs: realtime mode, one process, plant + BCU + VCU nodes, the MCAP recorder, metrics from
 the recording (what `ebus run` reports). In the bench run the ROS MCU node is replaced by
@@ -40,11 +43,8 @@ from ebus_sim.recording.recorder import Recorder, drain
 
 SCENARIO = "wet_asphalt_50_laden"
 STRATEGY = "proposed"
-#: figure -> relative tolerance of the medians. The stopping time and MFDD of a realtime run
-#: scatter more than its distance (the last metres at walking pace, the MFDD window's edges):
-#: the all-ROS runs alone spread 2.98-3.24 s, and the bench path (bridge, the bench MCU's own
-#: thread) adds latency to the motor torque: measured medians 3.32 s against 3.14 s.
-FIGURES = {"stopping_distance_m": 0.05, "stopping_time_s": 0.10, "mfdd_mps2": 0.10}
+#: figure -> relative tolerance of the medians
+FIGURES = {"stopping_distance_m": 0.05, "stopping_time_s": 0.05, "mfdd_mps2": 0.05}
 
 
 def realtime_run(tmp_path, domain_id: int, bench: bool) -> tuple[dict, dict]:
