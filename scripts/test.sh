@@ -20,4 +20,18 @@ fi
 
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
-exec .venv/bin/python -m pytest "$@"
+# The suite on every core (pytest-xdist: one test file per worker at a time, so module fixtures
+# are computed once; the longest files first, tests/conftest.py LONGEST_FIRST), then the few
+# tests whose subject is wall-clock timing, alone (marker "serial": another worker's load would
+# be part of what they measure). EBUS_TEST_JOBS sets the number of workers (default: cores).
+jobs=${EBUS_TEST_JOBS:-$(nproc)}
+status=0
+.venv/bin/python -m pytest -n "$jobs" --dist loadfile --no-loadscope-reorder -m "not slow and not serial" "$@" || status=$?
+serial=0
+.venv/bin/python -m pytest -m "serial and not slow" "$@" || serial=$?
+[[ $serial -eq 5 ]] && serial=0 # 5: no serial test among the ones selected
+[[ $status -eq 5 ]] && status=0
+if [[ $status -ne 0 || $serial -ne 0 ]]; then
+  echo "test: failed (parallel part exit $status, serial part exit $serial)" >&2
+  exit 1
+fi

@@ -65,3 +65,28 @@ def ecu_lockstep(ros_context, executor) -> Callable[..., object]:
         return EcuLockstep(ros_context, executor, node, ecu, timeout_s)
 
     return make
+
+
+#: Test files that take the longest (minutes, measured with --durations), started first when
+#: scripts/test.sh spreads files over the cores (pytest-xdist --dist loadfile in collection
+#: order), so that no long file starts last and runs alone. Order only: every test still runs.
+LONGEST_FIRST = (
+    "test_r13_suite.py",
+    "test_regen_during_abs.py",
+    "test_bcu_plant.py",
+    "test_plant_adhesion_bound.py",
+    "test_r13_adhesion_k.py",
+    "test_sweep.py",
+    "test_engines_agree.py",
+    "test_report.py",
+    "test_r13_beyond.py",
+    "test_fault_matrix.py",
+)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    def rank(item) -> int:
+        name = item.path.name
+        return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+
+    items.sort(key=rank)  # stable: the order within a file and among the others is kept

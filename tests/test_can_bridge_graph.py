@@ -41,6 +41,9 @@ from ebus_sim.config.parameters import node_parameters, to_overrides
 from ebus_sim.config.scenario import load
 from ebus_sim.recording.recorder import Recorder, drain
 
+#: wall-clock timing is what these compare: run alone (scripts/test.sh, after the parallel part)
+pytestmark = pytest.mark.serial
+
 SCENARIO = "wet_asphalt_50_laden"
 STRATEGY = "proposed"
 #: figure -> relative tolerance of the medians

@@ -22,6 +22,9 @@ from ebus_sim.engines.runner import run_scenario
 from ebus_sim.recording.reader import iter_messages
 from helpers.load import busy_cores
 
+#: wall-clock timing is what these compare: run alone (scripts/test.sh, after the parallel part)
+pytestmark = pytest.mark.serial
+
 SCENARIO = "wet_asphalt_50_laden"
 DISTANCE_REL = 0.05  # the bound
 

@@ -62,19 +62,32 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from ebus_sim.config.scenario import ScenarioError
+    from ebus_sim.engines.graph import GraphError
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # here, not at exit: a closed pipe is handled below
+        return code
     except KeyboardInterrupt:
         print("ebus: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (`ebus topics | head`): stop quietly, as the shell's own tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 128 + 13  # SIGPIPE
     except (UserError, ScenarioError, FileNotFoundError, ValueError, OSError) as exc:
         if os.environ.get("EBUS_DEBUG"):
             raise
         print(f"ebus {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except GraphError as exc:  # the graph could not run: a node process died, lockstep stalled
+        if os.environ.get("EBUS_DEBUG"):
+            raise
+        print(f"ebus {args.command}: the graph failed: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -74,3 +74,28 @@ def timing_line(timing: Mapping[str, Mapping[str, int]]) -> str:
     if ecu:
         parts.append(f"ECU timer deadline misses {ecu}")
     return "  realtime           " + "; ".join(parts) + " (/diagnostics)"
+
+
+def _sum(values: Mapping[str, Any], prefix: str) -> int:
+    return int(
+        sum(v for k, v in values.items() if k.startswith(prefix) and isinstance(v, int | float))
+    )
+
+
+def health_line(diagnostics: Mapping[str, Mapping[str, Any]]) -> str:
+    """The summary's line on what the ECUs announced: the BCU's fallbacks, per ECU the CAN frame
+    slots its E2E checks found lost and the frames they found corrupt or out of sequence, the
+    /io inputs the nodes refused (empty without ECU diagnostics)."""
+    ecus = [n for n in ("bcu", "mcu", "vcu") if n in diagnostics]
+    if not ecus:
+        return ""
+    bcu = diagnostics.get("bcu", {})
+    lost = ", ".join(f"{n} {_sum(diagnostics[n], 'e2e_lost.')}" for n in ecus)
+    bad = ", ".join(f"{n} {_sum(diagnostics[n], 'e2e_errors.')}" for n in ecus)
+    rejected = sum(int(v.get("rejected_inputs", 0)) for v in diagnostics.values())
+    fallbacks = int(bcu.get("fallback_entries", 0))
+    return (
+        f"  ECU health         BCU fallbacks {fallbacks}"
+        + (" (active at the end)" if bcu.get("fallback_active") else "")
+        + f"   CAN slots lost {lost}   corrupt {bad}   inputs refused {rejected}"
+    )

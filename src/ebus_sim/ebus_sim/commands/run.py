@@ -67,9 +67,11 @@ def summary(o: RunOutcome) -> str:
         f"  wall {o.wall_s:.2f} s for {o.sim_s:.2f} s simulated (real-time factor "
         f"{o.real_time_factor:.1f})",
     ]
-    if o.mode == "realtime":
-        from ebus_sim.analysis.diagnostics import timing_line
+    from ebus_sim.analysis.diagnostics import health_line, timing_line
 
+    if health_line(o.diagnostics):
+        lines.append(health_line(o.diagnostics))
+    if o.mode == "realtime":
         lines.append(timing_line(o.timing) or "  realtime           no timing counters recorded")
     if o.mcap:
         lines.append(f"  recording {o.mcap}")

@@ -245,8 +245,8 @@ def run_processes(
 ) -> GraphRun:
     """Run every node in its own OS process; ``record_to`` starts a recorder process first.
 
-    The plant process exits at the end of the run; the ECUs and the recorder are then stopped
-    with SIGINT (the recorder closes its file). ``external_recorders``: recorders started
+    The plant process exits at the end of the run; the ECUs are then stopped with SIGTERM and
+    the recorder with SIGINT (it closes its file). ``external_recorders``: recorders started
     elsewhere (`ebus record`) the nodes wait for before they publish. ``live``
     (live.run.LiveOptions): an `ebus live` process too, a recorder the nodes wait for.
     """
@@ -298,7 +298,9 @@ def run_processes(
         finally:
             for name, p in procs.items():
                 if p.poll() is None and name not in ("recorder", "live"):
-                    p.send_signal(signal.SIGINT)
+                    # SIGTERM: the launcher stops its node cleanly on it, and a process still
+                    # starting up (no handler yet) ends silently, not with a KeyboardInterrupt
+                    p.send_signal(signal.SIGTERM)
             for name, p in procs.items():
                 if name not in ("recorder", "live"):
                     _wait(p)

@@ -28,6 +28,9 @@ class RunOutcome:
     #: realtime graph runs: the timing counters the nodes announced on /diagnostics
     #: (analysis.diagnostics.realtime_timing), else {}
     timing: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: what the nodes announced: graph runs, each node's last /diagnostics in the recording;
+    #: batch runs, the ECUs' counters at the end of the run (analysis.diagnostics)
+    diagnostics: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -85,11 +88,10 @@ def run_scenario(
         )
         series = series_from_mcap(out_path)
         metrics = compute_metrics(series)
-        timing = {}
-        if mode == "realtime":
-            from ebus_sim.analysis.diagnostics import last_diagnostics, realtime_timing
+        from ebus_sim.analysis.diagnostics import last_diagnostics, realtime_timing
 
-            timing = realtime_timing(last_diagnostics(out_path))
+        diagnostics = last_diagnostics(out_path)
+        timing = realtime_timing(diagnostics) if mode == "realtime" else {}
         sim_s = res.sim_s if res.sim_s == res.sim_s else float(series.t_s[-1])
         return RunOutcome(
             scenario,
@@ -103,6 +105,7 @@ def run_scenario(
             processes,
             series,
             timing,
+            diagnostics,
         )
     finally:
         if tmpdir is not None:
@@ -167,6 +170,7 @@ def _run_batch(
         "lockstep",
         False,
         res.series,
+        diagnostics={k: dict(v) for k, v in res.diagnostics.items()},
     )
 
 
