@@ -9,7 +9,6 @@ power allowance (kW) becomes a shaft torque limit at the present motor speed.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -150,11 +149,3 @@ class BcuApp:
             "mass_estimate_kg": o.mass_estimate_kg if o else self.params.mass_initial_kg,
             "accel_offset_mps2": self.state.estimator.accel_offset_mps2,
         }
-
-
-def wheel_tuple(values: Sequence[float]) -> tuple[float, float, float, float]:
-    """Four floats in wheel order, or ValueError naming the count."""
-    if len(values) != 4:
-        raise ValueError(f"expected 4 wheel values (fl, fr, rl, rr), got {len(values)}")
-    a, b, c, d = (float(v) for v in values)
-    return (a, b, c, d)

@@ -19,7 +19,7 @@ Units SI; wheel brake torque positive = braking; motor shaft torque positive = d
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from ebus_bcu.bcu import BcuInputs, BcuOutputs, BcuState, initial_state, step
 from ebus_bcu.params import BcuParams
@@ -50,10 +50,6 @@ def peak_slip(surface: str) -> float:
     if c3 <= 0.0:
         return 1.0
     return min(1.0, math.log(c1 * c2 / c3) / c2)
-
-
-def peak_mu(surface: str) -> float:
-    return mu_burckhardt(peak_slip(surface), surface)
 
 
 def quarter_derivatives(
@@ -339,7 +335,3 @@ def simulate_stop(
         out.motor_torque_nm.append(s.motor_torque_nm)
         out.regen_shaft_energy_j.append(s.regen_shaft_energy_j)
     return out
-
-
-def with_surface(cfg: BusConfig, surface: str) -> BusConfig:
-    return replace(cfg, surface=surface)

@@ -25,7 +25,7 @@ from ebus_msgs_py.can import (
     pack_can_frames,
     unpack_can_frames,
 )
-from ebus_msgs_py.constants import CYCLE_NS, CYCLE_S
+from ebus_msgs_py.constants import CYCLE_S
 from ebus_msgs_py.e2e import DEFAULT_E2E, E2EChecker, E2EParams, E2EState, E2EStatus, E2EStream
 
 
@@ -224,8 +224,3 @@ class CanReceiver:
 
     def __getitem__(self, name: str) -> RxFrame:
         return self.frames[name]
-
-
-def cycle_of(t_ns: int) -> int:
-    """Bus cycle index of a time stamp (cycles start at t = 0)."""
-    return t_ns // CYCLE_NS
