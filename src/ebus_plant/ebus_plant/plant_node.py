@@ -209,9 +209,9 @@ class PlantNode(Node):
         A rig that cannot keep up (an overloaded host: Python timers slip) would step with the
         commands of an earlier sample, adding a cycle of loop delay that the bus does not have
         (the ABS then stops measurably longer). So a step whose answers are not in yet is held,
-        up to one more slot, and taken as soon as they arrive: simulated time stretches instead
-        (the real-time factor drops). Every held step is counted (``answer_waits.<ecu>``), and
-        so is a step taken without an answer after the whole slot (``answer_misses.<ecu>``:
+        up to `ANSWER_HOLD_S`, and taken as soon as they arrive: simulated time stretches
+        instead (the real-time factor drops). Every held step is counted (``answer_waits.<ecu>``),
+        and so is a step taken without an answer after the whole hold (``answer_misses.<ecu>``:
         the ECU missed its deadline; it is not waited for again until it answers), and every
         slot the rig did not step in (``deadline_misses``). An ECU that never answered, or is
         dead, is not waited for.
@@ -296,7 +296,8 @@ class PlantNode(Node):
         notes = [f"rejected {self.rejected_inputs} inputs (last: {self.last_rejected})"]
         if self.mode == "realtime":
             values |= self.timing
-            if any(self.timing.values()):
+            missed = [v for k, v in self.timing.items() if not k.startswith("answer_waits.")]
+            if any(missed):  # slots lost or answers missed (a held step alone is normal)
                 st.level = DiagnosticStatus.WARN
             notes.append(realtime_note(self.timing, self.cycle))
         st.message = "; ".join(notes) if self.rejected_inputs else notes[-1]
