@@ -69,8 +69,9 @@ def summary(o: RunOutcome) -> str:
     ]
     from ebus_sim.analysis.diagnostics import health_line, timing_line
 
-    if health_line(o.diagnostics):
-        lines.append(health_line(o.diagnostics))
+    health = health_line(o.diagnostics)
+    if health:
+        lines.append(health)
     if o.mode == "realtime":
         lines.append(timing_line(o.timing) or "  realtime           no timing counters recorded")
     if o.mcap:
