@@ -65,14 +65,16 @@ class Ebus:
         return URL.search(self.wait_for_line(URL.pattern)).group(0)
 
     def finish(self, timeout_s: float = 120.0) -> tuple[int, str]:
+        """Wait for the exit; (status, stdout). Not `communicate`: it would read stderr too, in
+        a race with the reader thread, and a line it took (seen: the last one) was lost."""
         try:
-            out, _ = self.proc.communicate(timeout=timeout_s)
+            self.proc.wait(timeout=timeout_s)  # stdout: a few lines at most, no pipe to fill
         finally:
             if self.proc.poll() is None:
                 self.proc.kill()
                 self.proc.wait()
             self._reader.join(timeout=10)  # every stderr line read
-        return self.proc.returncode, out
+        return self.proc.returncode, self.proc.stdout.read()
 
 
 def client(url: str, topics, count: int, timeout_s: float = 120.0) -> subprocess.Popen:
