@@ -25,12 +25,19 @@ class RunOutcome:
     mode: str
     processes: bool
     series: Any = None  # analysis.series.RunSeries of the run
-    #: realtime graph runs: the timing counters the nodes announced on /diagnostics
-    #: (analysis.diagnostics.realtime_timing), else {}
-    timing: dict[str, dict[str, int]] = field(default_factory=dict)
     #: what the nodes announced: graph runs, each node's last /diagnostics in the recording;
     #: batch runs, the ECUs' counters at the end of the run (analysis.diagnostics)
     diagnostics: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def timing(self) -> dict[str, dict[str, int]]:
+        """Realtime runs: the timing counters among `diagnostics`
+        (analysis.diagnostics.realtime_timing); other runs: {}."""
+        if self.mode != "realtime":
+            return {}
+        from ebus_sim.analysis.diagnostics import realtime_timing
+
+        return realtime_timing(self.diagnostics)
 
     @property
     def real_time_factor(self) -> float:
@@ -88,10 +95,9 @@ def run_scenario(
         )
         series = series_from_mcap(out_path)
         metrics = compute_metrics(series)
-        from ebus_sim.analysis.diagnostics import last_diagnostics, realtime_timing
+        from ebus_sim.analysis.diagnostics import last_diagnostics
 
         diagnostics = last_diagnostics(out_path)
-        timing = realtime_timing(diagnostics) if mode == "realtime" else {}
         sim_s = res.sim_s if res.sim_s == res.sim_s else float(series.t_s[-1])
         return RunOutcome(
             scenario,
@@ -104,7 +110,6 @@ def run_scenario(
             mode,
             processes,
             series,
-            timing,
             diagnostics,
         )
     finally:
