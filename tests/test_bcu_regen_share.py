@@ -60,15 +60,23 @@ def test_capacity_binds_the_share() -> None:
     assert m == pytest.approx(capacity(-1000.0)) and m == pytest.approx(3100.0)
 
 
-def test_share_is_the_lower_rear_steady_torque_plus_the_dynamic_part() -> None:
+def test_share_is_the_lower_rear_steady_torque_plus_the_release() -> None:
+    est = estimate(t_dyna=(0.0, 0.0, -200.0, -400.0))
+    m = motor_share_nm(REAR_ABS, est, supervision(-2500.0), memory(1500.0, 6000.0), P)
+    assert m == pytest.approx(1500.0 - 300.0)  # min steady (split: the low wheel) + mean T_dyna
+
+
+def test_a_re_apply_goes_to_the_valves() -> None:
+    """T_dyna > 0 (re-apply after a release) is not added to the motor's share: the valves
+    build it (a motor re-applying as fast as it releases limit-cycled on snow)."""
     est = estimate(t_dyna=(0.0, 0.0, 200.0, 400.0))
     m = motor_share_nm(REAR_ABS, est, supervision(-2500.0), memory(1500.0, 6000.0), P)
-    assert m == pytest.approx(1500.0 + 300.0)  # min steady (split: the low wheel) + mean T_dyna
+    assert m == pytest.approx(1500.0)
 
 
-def test_an_apply_beyond_the_capacity_is_clipped() -> None:
+def test_the_steady_share_is_clipped_to_the_capacity() -> None:
     est = estimate(t_dyna=(0.0, 0.0, 5000.0, 5000.0))
-    m = motor_share_nm(REAR_ABS, est, supervision(-1000.0), memory(2000.0, 2000.0), P)
+    m = motor_share_nm(REAR_ABS, est, supervision(-1000.0), memory(4000.0, 4000.0), P)
     assert m == pytest.approx(3100.0)
 
 
@@ -109,5 +117,5 @@ def test_the_valves_take_what_the_motor_does_not() -> None:
         t_opt = mem2.t_steady_filt_nm[i] + mem2.dyna_bias_nm[i] + est.t_dyna_nm[i]
         assert cmd.torque_target_nm[i] == pytest.approx(t_opt - wheel)
         assert cmd.torque_target_nm[i] > 0.0
-    # the share of the cycle's updated memory: min rear steady + mean T_dyna (-100), within C
+    # the share of the cycle's updated memory: min rear steady + mean T_dyna (-100, a release)
     assert wheel == pytest.approx(motor_share_nm(REAR_ABS, est, sup, mem2, P))

@@ -63,22 +63,9 @@ def test_proposed_plus_recovers_half_its_potential(goal_runs, scenario) -> None:
     assert _mean(goal_runs, scenario, "proposed_plus", "regen_share") >= SHARE_MIN
 
 
-#: Issue 14's changes (axle regulation, the mean of both rear wheels' T_dyna, the free-wheel
-#: threshold) raised `proposed`'s epsilon on snow more than `proposed_plus`'s: over seeds 0-2
-#: 1.045 against 1.022, 0.023 apart where the goal allows 0.02 (fresh-clone CI, 2026-12-16).
-#: Recorded as a strict xfail so it is seen, and fails once it passes again: open work.
-SNOW_EPSILON_GAP = pytest.mark.xfail(
-    strict=True, reason="issue 13 goal missed since issue 14: snow epsilon 0.023 below proposed"
-)
-
-
-@pytest.mark.parametrize(
-    "scenario",
-    [
-        s if s != "snow_50_laden" else pytest.param(s, marks=SNOW_EPSILON_GAP)
-        for s in GOAL_SCENARIOS
-    ],
-)
+#: Issue 14's changes had opened a 0.023 gap on snow (seeds 0-2: proposed 1.045, proposed_plus
+#: 1.022); proposed_plus's re-apply on the valves (strategies/proposed_plus.py) closed it.
+@pytest.mark.parametrize("scenario", GOAL_SCENARIOS)
 def test_without_giving_up_adhesion_or_distance(goal_runs, scenario) -> None:
     def mean(strategy: str, key: str) -> float:
         return _mean(goal_runs, scenario, strategy, key)

@@ -1,24 +1,30 @@
 """``proposed_plus`` (beyond the paper): ``proposed`` with an allocation that regenerates while it
 modulates, and an adaptive de-bias of T_steady.
 
-(a) **Steady share on the motor.** In rear ABS the motor carries as much of the rear axle's
-steady torque as it can this cycle, and the dynamic part on top, within its range:
+(a) **Steady share on the motor, releases on the motor, re-applies on the valves.** In rear
+ABS the motor carries as much of the rear axle's steady torque as it can this cycle, and takes
+the release part of the dynamic torque, within its range:
 
     capacity  C = -shaft_min_nm * i / 2          per rear wheel, this cycle's MCU envelope
                                                  (AvailRegenTorque: torque, power, low-speed
                                                  fade, BMS charge limit) and VCU allowance
     share     S = min(max(min(T_st,rl, T_st,rr), 0), C)
-    motor     M = clip(S + mean(T_dyna of both rear wheels), 0, C)
+    release   R = min(mean(T_dyna of both rear wheels), 0)
+    motor     M = clip(S + R, 0, C)
     valves    P_i = T_opt,i - M                  (each rear wheel)
 
 The differential gives both rear wheels the same motor torque, so the motor's share is bounded
 by the lower rear steady torque: the left/right difference stays with the valves, as does what
-exceeds the motor's range. A release (T_dyna < 0) is taken by the motor first (it can drop its
-whole share within a few ms, faster than any valve exhausts); an apply beyond the capacity goes
-to the valves. The motor never drives here (M >= 0), so it never takes energy from the battery
-to release a wheel. The share follows the reported capacity every cycle: as the bus slows, the
-power-limited capacity rises and the motor takes torque off the valves; in the low-speed fade it
-gives it back. (b) **Adaptive de-bias:** the low-passed T_dyna of each wheel (time constant
+exceeds the motor's range. A release (T_dyna < 0) is taken by the motor (it can drop its whole
+share within a few ms, faster than any valve exhausts); the re-apply (T_dyna > 0) goes to the
+valves, whose inflow builds torque more gently. With the motor taking both (M = S + mean T_dyna,
+the version before), the rear wheels fell into a 6 Hz limit cycle on snow below about 37 km/h,
+once the power-limited capacity had grown past the steady torque: the motor re-applied as fast
+as it released, through the MCU's cycle, its lag and the half-shafts, and drove the slip from 0
+to 0.4 (epsilon 0.023 below `proposed`, issue 13; docs/CONTROL.md). The motor never drives here
+(M >= 0), so it never takes energy from the battery to release a wheel. The share follows the
+reported capacity every cycle: as the bus slows, the power-limited capacity rises and the motor
+takes torque off the valves; in the low-speed fade it gives it back. (b) **Adaptive de-bias:** the low-passed T_dyna of each wheel (time constant
 ``bias_adapt_tau_s``) is moved into its steady target, so an overestimated T_steady (mass, load
 share, lagging pneumatic) no longer leaves T_dyna negative on average.
 """
@@ -52,7 +58,8 @@ def motor_share_nm(
     capacity = max(rear_wheel_torque_nm(sup.shaft_min_nm, p), 0.0)
     steady = min(rear_steady_nm(i, est, memory) for i in REAR)
     share = clip(steady, 0.0, capacity)
-    return clip(share + mean_t_dyna_nm(rear_abs, est), 0.0, capacity)
+    release = min(mean_t_dyna_nm(rear_abs, est), 0.0)
+    return clip(share + release, 0.0, capacity)
 
 
 class ProposedPlus(Proposed):
