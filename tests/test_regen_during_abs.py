@@ -63,8 +63,8 @@ def test_proposed_plus_recovers_half_its_potential(goal_runs, scenario) -> None:
     assert _mean(goal_runs, scenario, "proposed_plus", "regen_share") >= SHARE_MIN
 
 
-#: Issue 14's changes had opened a 0.023 gap on snow (seeds 0-2: proposed 1.045, proposed_plus
-#: 1.022); proposed_plus's re-apply on the valves (strategies/proposed_plus.py) closed it.
+# Issue 14's changes had opened a 0.023 gap on snow (seeds 0-2: proposed 1.045, proposed_plus
+# 1.022); proposed_plus's re-apply on the valves (strategies/proposed_plus.py) closed it.
 @pytest.mark.parametrize("scenario", GOAL_SCENARIOS)
 def test_without_giving_up_adhesion_or_distance(goal_runs, scenario) -> None:
     def mean(strategy: str, key: str) -> float:
