@@ -10,6 +10,7 @@ from ebus_bcu import estimation as est
 from ebus_bcu.bcu import BcuInputs, initial_state, step
 from ebus_bcu.design_model import BusConfig, simulate_stop
 from ebus_bcu.params import load_bcu_params
+from ebus_bcu.strategies.base import lowpass
 from helpers.params import REALISTIC_SENSOR_NOISE
 
 P = load_bcu_params()
@@ -254,10 +255,21 @@ def test_implausible_sensor_excluded_and_its_wheel_follows_its_partner(
     assert delay <= (0.2 if kind == "stuck" else 0.8)
     partner = est.AXLE_PARTNER[wheel]
     k0 = tr.t_s.index(flagged[0])
-    for inp, o in zip(tr.inputs[k0:], tr.outputs[k0:], strict=True):
+    # the partner's measured pneumatic torque, low-passed as the BCU does (actuate.py), from
+    # the start of the run; the unseen wheel's target stays within its ratios of it
+    gains = p.brake_gain_nm_per_pa
+    partner_nm, followed = 0.0, []
+    for inp in tr.inputs:
+        now = est.pneumatic_torque_nm(inp.chamber_pressure_pa[partner], gains[partner], p)
+        partner_nm = lowpass(partner_nm, now, p.sensor_fault_partner_tau_s, p.cycle_s)
+        followed.append(partner_nm)
+    for k in range(k0, len(tr.outputs)):
+        o, supply_pa = tr.outputs[k], tr.inputs[k].foot_valve_pressure_pa
         assert o.slip[wheel] == o.slip[partner]
-        partner_pa = min(o.pressure_target_pa[partner], inp.chamber_pressure_pa[partner])
-        assert o.pressure_target_pa[wheel] <= max(partner_pa, 0.0) + 1.0
+        target_nm = est.pneumatic_torque_nm(o.pressure_target_pa[wheel], gains[wheel], p)
+        supply_nm = est.pneumatic_torque_nm(supply_pa, gains[wheel], p)
+        assert target_nm <= p.sensor_fault_max_ratio * followed[k] + 1.0
+        assert target_nm >= min(p.sensor_fault_release_ratio * followed[k], supply_nm) - 1.0
     # no wheel (by ground truth) stays locked above 15 km/h, and the bus stops
     slip = np.array(tr.true_slip)
     fast = np.array(tr.v_mps) > 15 / 3.6

@@ -47,7 +47,13 @@ bcu:
     sensor_zero_speed_mps: 0.3              # assumed: ~1 km/h counts as standing
     sensor_zero_max_s: 0.3                  # assumed: a released wheel spins up well within 300 ms, even on ice
     sensor_zero_release_pa: 50000.0         # assumed: chamber below 0.5 bar counts as released
-    sensor_fault_pressure_ratio: 0.6        # assumed: below the sliding/peak friction ratio (0.65-0.68 on dry, wet, snow; Burckhardt)
+    sensor_fault_release_ratio: 0.6         # assumed: below the sliding/peak friction ratio (0.65-0.68 on dry, wet, snow; Burckhardt): an unseen wheel locked before the exclusion spins up
+    sensor_fault_release_s: 0.4             # assumed: a locked bus wheel spins up within ~0.2-0.4 s at that torque on snow (measured in the fault matrix)
+    sensor_fault_partner_tau_s: 0.2         # assumed: a few ABS cycles (~0.1-0.2 s each): the unseen wheel follows the partner's mean torque, not its modulation
+    sensor_fault_yaw_gain_nm_s: 100000.0    # assumed: 1 kN m more on the unseen wheel per 0.01 rad/s (0.6 deg/s) of yaw rate (fault matrix: 5e4 left 3.7 deg on snow)
+    sensor_fault_dither_s: 0.06            # assumed: off by the 5 kPa deadband for 60 ms (10 kPa for 30 ms) fires a pulse (one moves the chamber 10-25 kPa)
+    sensor_fault_pressure_ratio: 0.8        # assumed: then closer to the partner (select-low with a margin)
+    sensor_fault_max_ratio: 0.95            # assumed: the yaw correction's upper end; at 1.0 an unseen rear wheel locked on snow (docs/FAULTS.md)
     sensor_check_min_speed_mps: 3.0         # assumed: no checks near standstill
     # --- phase-plane law
     slip_target: 0.12                       # assumed: >= 97 % of peak mu on dry/wet asphalt and snow (Burckhardt)

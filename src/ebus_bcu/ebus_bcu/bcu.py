@@ -135,8 +135,24 @@ def step(state: BcuState, inputs: BcuInputs, params: BcuParams) -> tuple[BcuStat
     if memory.regen_inhibit and not est.braking:  # (a frozen value: replaced only if it changes)
         memory = replace(memory, regen_inhibit=False)
     memory, cmd = strategies.get(sup.strategy).command(est, sup, inputs, memory, params)
-    valves, act = actuate(state.valves, cmd, memory.abs_active, est, sup, inputs, params)
-    memory = replace(memory, abs_active=act.abs_active, motor_request_nm=act.motor_request_nm)
+    valves, act = actuate(
+        state.valves,
+        cmd,
+        memory.abs_active,
+        memory.partner_torque_nm,
+        memory.unseen_error_pa_s,
+        est,
+        sup,
+        inputs,
+        params,
+    )
+    memory = replace(
+        memory,
+        abs_active=act.abs_active,
+        motor_request_nm=act.motor_request_nm,
+        partner_torque_nm=act.partner_torque_nm,
+        unseen_error_pa_s=act.unseen_error_pa_s,
+    )
     # no_abs has no ABS to check: its valves pass the driver's pressure (never cycled), so its
     # self-check cannot pass and the lamp stays lit, as for an ABS switched off
     warn_state, pulse = state.warning, None

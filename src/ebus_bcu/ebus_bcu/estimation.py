@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ebus_bcu.params import BcuParams
 
@@ -199,6 +199,7 @@ class SensorHealth:
     """Plausibility bookkeeping of one wheel-speed sensor."""
 
     excluded: bool = False
+    excluded_s: float = 0.0  # time since the exclusion (0 while not excluded)
     overspeed_cycles: int = 0
     frozen_cycles: int = 0
     frozen_ref_mps: float = 0.0
@@ -223,7 +224,7 @@ def check_sensor(
     while the bus moves (a released wheel spins up within a few tens of ms).
     """
     if h.excluded:
-        return h
+        return replace(h, excluded_s=h.excluded_s + p.cycle_s)
     if not math.isfinite(omega_rad_s):
         return SensorHealth(excluded=True)
     checking = v_ref_mps > p.sensor_check_min_speed_mps
@@ -251,4 +252,4 @@ def check_sensor(
         )
         or zero_s >= p.sensor_zero_max_s
     )
-    return SensorHealth(excluded, overspeed, frozen, frozen_ref, zero_s)
+    return SensorHealth(excluded, 0.0, overspeed, frozen, frozen_ref, zero_s)

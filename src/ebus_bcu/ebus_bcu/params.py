@@ -121,8 +121,44 @@ class BcuParams(E2EReceiveParams):
         "time a wheel may stand with its brake released while v_ref is high", 0.01, 10.0
     )
     sensor_zero_release_pa: float = _p("chamber pressure counted as released", 0.0, 3e5)
+    sensor_fault_release_ratio: float = _p(
+        "brake torque of a wheel without its sensor, relative to its axle partner, "
+        "for sensor_fault_release_s after the exclusion",
+        0.0,
+        1.0,
+        unit="1",
+    )
+    sensor_fault_release_s: float = _p(
+        "time after a sensor's exclusion its wheel brakes at sensor_fault_release_ratio",
+        0.0,
+        10.0,
+    )
+    sensor_fault_partner_tau_s: float = _p(
+        "low-pass time constant of the axle partner's torque a wheel without its sensor follows",
+        0.0,
+        5.0,
+    )
+    sensor_fault_yaw_gain_nm_s: float = _p(
+        "brake torque added to a wheel without its sensor per rad/s of yaw rate towards its "
+        "partner's side (after sensor_fault_release_s)",
+        0.0,
+        1e7,
+    )
+    sensor_fault_max_ratio: float = _p(
+        "most brake torque of a wheel without its sensor, relative to its axle partner",
+        0.0,
+        1.0,
+        unit="1",
+    )
+    sensor_fault_dither_s: float = _p(
+        "a wheel without its sensor: a valve pulse once its integrated pressure error reaches "
+        "pressure_deadband_pa times this",
+        0.0,
+        10.0,
+    )
     sensor_fault_pressure_ratio: float = _p(
-        "brake torque of a wheel without its sensor, relative to its axle partner",
+        "brake torque of a wheel without its sensor, relative to its axle partner, "
+        "after sensor_fault_release_s",
         0.0,
         1.0,
         unit="1",

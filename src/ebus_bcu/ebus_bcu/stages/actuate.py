@@ -19,13 +19,14 @@ from typing import TYPE_CHECKING
 
 from ebus_bcu import estimation as est
 from ebus_bcu.pressure import (
+    VALVE_EXHAUST,
     VALVE_HOLD,
     VALVE_INFLATE,
     ValveState,
     command,
     valve_for_target,
 )
-from ebus_bcu.strategies.base import B4, F4, N_WHEELS, PRESSURE_REACHED_PA, clip
+from ebus_bcu.strategies.base import B4, F4, N_WHEELS, PRESSURE_REACHED_PA, clip, lowpass
 
 if TYPE_CHECKING:
     from ebus_bcu.bcu import BcuInputs
@@ -35,6 +36,9 @@ if TYPE_CHECKING:
     from ebus_bcu.strategies.base import Command
 
 
+LEFT = (0, 2)  # fl, rl
+
+
 @dataclass(frozen=True)
 class Actuation:
     """What reaches the actuators this cycle."""
@@ -42,12 +46,48 @@ class Actuation:
     pressure_target_pa: F4
     abs_active: B4  # the strategy's flags, an excluded wheel's replaced by its partner's
     motor_request_nm: float  # shaft, + drives, - regen, within the supervision's limits
+    partner_torque_nm: F4  # each wheel's axle partner's pneumatic torque, low-passed
+    unseen_error_pa_s: F4  # a wheel without its sensor: its pressure error, integrated
+
+
+def unseen_wheel_torque_nm(
+    i: int, partner_nm: float, excluded_s: float, yaw_rate_rad_s: float, p: BcuParams
+) -> float:
+    """Brake torque of wheel i without its sensor, from its axle partner's low-passed torque,
+    ``excluded_s`` after the exclusion: ``sensor_fault_release_ratio`` of it for
+    ``sensor_fault_release_s`` (an unseen wheel that locked before the exclusion spins up), then
+    ``sensor_fault_pressure_ratio`` of it plus a yaw-rate correction (``sensor_fault_yaw_gain_nm_s``
+    times the yaw rate, towards the side that stops the turn: a left wheel braked less than its
+    partner turns the bus right, negative yaw rate, and gets more), within the release torque
+    and the partner's."""
+    if excluded_s < p.sensor_fault_release_s:
+        return p.sensor_fault_release_ratio * partner_nm
+    side = 1.0 if i in LEFT else -1.0
+    torque = p.sensor_fault_pressure_ratio * partner_nm - side * p.sensor_fault_yaw_gain_nm_s * yaw_rate_rad_s
+    return clip(torque, p.sensor_fault_release_ratio * partner_nm, p.sensor_fault_max_ratio * partner_nm)
+
+
+def dithered_valve(vs: ValveState, error_pa_s: float, p: BcuParams) -> tuple[ValveState, float]:
+    """Valve state of a wheel without its sensor from its integrated pressure error: a pulse
+    towards the target once the integral passes ``pressure_deadband_pa`` times
+    ``sensor_fault_dither_s`` (then reset), else hold. One pulse moves a chamber by 10-25 kPa, more than the torque a wheel without
+    feedback should be off by: the nearest-state choice of `valve_for_target` parked it at
+    whatever level its last pulse left (on snow 14 kPa, 15 % of the target, below), where
+    this dithers around the target so that the pressure is right on average."""
+    threshold = p.pressure_deadband_pa * p.sensor_fault_dither_s
+    if error_pa_s > threshold:
+        return command(vs, VALVE_INFLATE, p), 0.0
+    if error_pa_s < -threshold:
+        return command(vs, VALVE_EXHAUST, p), 0.0
+    return command(vs, VALVE_HOLD, p), error_pa_s
 
 
 def actuate(
     valves_prev: tuple[ValveState, ...],
     cmd: Command,
     abs_active: B4,
+    partner_prev_nm: F4,
+    error_prev_pa_s: F4,
     e: Estimate,
     sup: Supervision,
     inp: BcuInputs,
@@ -75,20 +115,28 @@ def actuate(
                 valves[i] = command(valves[i], VALVE_INFLATE, p)
             else:
                 valves[i] = valve_for_target(valves[i], p_target[i], pressure[i], supply, p)
-    active = list(abs_active)
+    partner = tuple(
+        lowpass(
+            partner_prev_nm[i],
+            e.pneumatic_nm[est.AXLE_PARTNER[i]],
+            p.sensor_fault_partner_tau_s,
+            p.cycle_s,
+        )
+        for i in range(N_WHEELS)
+    )
+    active, error = list(abs_active), [0.0] * N_WHEELS
     for i in range(N_WHEELS):
         j = est.AXLE_PARTNER[i]
         if e.excluded[i] and not e.excluded[j]:
-            partner_pa = min(p_target[j], pressure[j])
-            tgt = est.pressure_for_torque_pa(
-                p.sensor_fault_pressure_ratio * est.pneumatic_torque_nm(partner_pa, gains[j], p),
-                gains[i],
-                p,
+            torque = unseen_wheel_torque_nm(
+                i, partner[i], e.excluded_s[i], inp.yaw_rate_rad_s, p
             )
+            tgt = est.pressure_for_torque_pa(torque, gains[i], p)
             p_target[i] = min(tgt, supply)
-            valves[i] = valve_for_target(valves_prev[i], p_target[i], pressure[i], supply, p)
+            error[i] = error_prev_pa_s[i] + (p_target[i] - pressure[i]) * p.cycle_s
+            valves[i], error[i] = dithered_valve(valves_prev[i], error[i], p)
             active[i] = active[j]
     motor = clip(cmd.motor_request_nm, sup.shaft_min_nm, sup.shaft_max_nm)
     if not math.isfinite(motor):
         raise ValueError("BCU: motor torque request is not finite (check the inputs)")
-    return tuple(valves), Actuation(tuple(p_target), tuple(active), motor)
+    return tuple(valves), Actuation(tuple(p_target), tuple(active), motor, partner, tuple(error))

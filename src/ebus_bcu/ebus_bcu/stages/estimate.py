@@ -81,6 +81,7 @@ class Estimate:
     foot_valve_pressure_pa: float
     braking: bool  # foot-valve pressure above braking_pressure_pa
     abs_allowed: bool  # braking and v_ref above abs_min_speed_mps
+    excluded_s: F4 = (0.0, 0.0, 0.0, 0.0)  # time since each sensor's exclusion (0: not excluded)
 
     @property
     def sensor_fault_mask(self) -> int:
@@ -183,6 +184,7 @@ def estimate(
         foot_valve_pressure_pa=supply,
         braking=braking,
         abs_allowed=braking and v_ref > p.abs_min_speed_mps,
+        excluded_s=tuple(h.excluded_s for h in sensors),
     )
     return new_state, out
 

@@ -63,6 +63,10 @@ class ControlMemory:
     pid_prev_error: float = 0.0
     gma_s: float = 0.0  # time since a front wheel entered ABS (yaw-moment build-up delay)
     regen_only_entry_wheel_nm: float = 0.0  # per rear wheel regen share frozen at ABS entry
+    # the actuation stage's: each wheel's axle partner's pneumatic torque, low-passed (what a
+    # wheel without its sensor follows)
+    partner_torque_nm: F4 = (0.0, 0.0, 0.0, 0.0)
+    unseen_error_pa_s: F4 = (0.0, 0.0, 0.0, 0.0)  # a wheel without its sensor: pressure error
 
 
 @dataclass(frozen=True)

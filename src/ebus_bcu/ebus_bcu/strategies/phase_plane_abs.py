@@ -3,8 +3,9 @@
 A wheel enters ABS on a slip above ``abs_entry_slip`` or a deceleration beyond the body's by
 ``abs_entry_decel_margin_mps2`` (with at least ``abs_entry_min_slip``), and leaves it once the
 driver's demand has stayed below its ABS torque for ``abs_exit_s``. In ABS its pneumatic target
-is the low-passed T_steady (``steady_torque_tau_s``) plus an optional learnt bias plus T_dyna
-(phase_plane.py); outside ABS the driver's demand.
+is the low-passed T_steady (``steady_torque_tau_s``) plus an optional learnt bias (held while
+the target is outside the brakes' range, `bias_saturated`) plus T_dyna (phase_plane.py);
+outside ABS the driver's demand.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def phase_plane_wheels(
                 active[i], exit_s[i] = False, 0.0
         if active[i]:
             tsf[i] = lowpass(tsf[i], t_st[i], p.steady_torque_tau_s, dt)
-            if adapt_bias:
+            if adapt_bias and not bias_saturated(tsf[i] + bias[i] + t_dy[i], t_dy[i], demand[i]):
                 bias[i] = lowpass(bias[i], bias[i] + t_dy[i], p.bias_adapt_tau_s, dt)
         else:
             tsf[i], bias[i] = t_st[i], 0.0
@@ -60,6 +61,15 @@ def phase_plane_wheels(
         t_steady_filt_nm=tuple(tsf),
         dyna_bias_nm=tuple(bias),
     )
+
+
+def bias_saturated(target_nm: float, t_dyna_nm: float, demand_nm: float) -> bool:
+    """Anti-windup of the learnt bias (conditional integration): it integrates T_dyna, so it
+    must not while the wheel's target is already outside what the brakes can give (below 0 or
+    above the driver's demand) and T_dyna pushes further out. Without this, 1.5 s of deep slip
+    wound the bias to -28 kN m: for seconds after the wheel recovered its target stayed below
+    zero (valves exhausted, no regen share)."""
+    return (target_nm <= 0.0 and t_dyna_nm < 0.0) or (target_nm >= demand_nm and t_dyna_nm > 0.0)
 
 
 def phase_plane_target_nm(i: int, est: Estimate, memory: ControlMemory) -> float:

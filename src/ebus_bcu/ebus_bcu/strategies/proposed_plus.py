@@ -56,6 +56,11 @@ def motor_share_nm(
 ) -> float:
     """Per rear wheel motor torque (braking positive) of allocation (a), module docstring."""
     capacity = max(rear_wheel_torque_nm(sup.shaft_min_nm, p), 0.0)
+    if est.excluded[REAR[0]] or est.excluded[REAR[1]]:
+        # a rear wheel without its sensor: no steady share, only the common dynamic part
+        # (never driving), so that the actuation stage can hold the unseen wheel below its
+        # partner with the valves (with the share, the unseen rear wheel locked on snow)
+        return clip(mean_t_dyna_nm(rear_abs, est), 0.0, capacity)
     steady = min(rear_steady_nm(i, est, memory) for i in REAR)
     share = clip(steady, 0.0, capacity)
     release = min(mean_t_dyna_nm(rear_abs, est), 0.0)
