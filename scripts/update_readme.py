@@ -2,8 +2,9 @@
 """Regenerate the generated blocks of the docs pages: the topic table (always, from the code),
 and optionally the results, robustness, R13 and bench blocks from files written by `ebus`
 (--results F.md, --robustness F.md from `ebus robustness --markdown`, --r13 F.json from
-`ebus r13 --strategy all --json F.json`, --bench F.txt, --regen-mc F.md). --check writes nothing and fails if a
-page is stale.
+`ebus r13 --strategy all --json F.json`, --bench F.txt, --regen-mc F.md; --fault-matrix runs the
+whole fault matrix itself, 78 batch runs, ~6 min on 2 cores). --check writes nothing and fails if
+a page is stale.
 
 A block sits between `<!-- NAME:start -->` and `<!-- NAME:end -->` in the page BLOCKS names:
 - topic-table (README.md and docs/INTERFACES.md): `ebus topics --markdown`;
@@ -14,7 +15,9 @@ A block sits between `<!-- NAME:start -->` and `<!-- NAME:end -->` in the page B
 - r13 (docs/R13.md): every `ebus r13` row with its measured values, per strategy;
 - bench (docs/SPEED.md): the output of `ebus bench`, put in a code fence;
 - regen-mc (README.md): regeneration during ABS, shipped parameters and the Monte Carlo study
-  (`scripts/regen_mc.sh` writes it with --regen-mc F.md from `scripts/regen_mc.py`).
+  (`scripts/regen_mc.sh` writes it with --regen-mc F.md from `scripts/regen_mc.py`);
+- fault-matrix (README.md: one line per fault; docs/FAULTS.md: every cell), from
+  `ebus_sim.studies.fault_matrix.run_matrix` (the long suite's test_fault_matrix checks both).
 """
 
 from __future__ import annotations
@@ -55,6 +58,9 @@ def main() -> None:
     ap.add_argument("--r13", type=Path, help="`ebus r13 --json` rows for the R13 blocks")
     ap.add_argument("--bench", type=Path, help="text to put in the bench block")
     ap.add_argument("--regen-mc", type=Path, help="Markdown for the regen-mc block (regen_mc.py)")
+    ap.add_argument(
+        "--fault-matrix", action="store_true", help="run the fault matrix (~6 min) for its blocks"
+    )
     ap.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is stale")
     args = ap.parse_args()
     bodies = {"topic-table": markdown_table()}
@@ -72,17 +78,29 @@ def main() -> None:
         bodies["bench"] = "```\n" + args.bench.read_text() + "```\n"
     if args.regen_mc:
         bodies["regen-mc"] = args.regen_mc.read_text()
-    stale = []
+    # (page, block, body) of every block to write
+    writes = []
     for name, body in bodies.items():
         pages = BLOCKS[name] if isinstance(BLOCKS[name], tuple) else (BLOCKS[name],)
-        for rel in pages:
-            page = ROOT / rel
-            text = page.read_text()
-            new = replace_section(text, name, body, rel)
-            if new != text:
-                stale.append(f"{rel} ({name})")
-                if not args.check:
-                    page.write_text(new)
+        writes += [(rel, name, body) for rel in pages]
+    if args.fault_matrix:
+        from ebus_sim.studies import fault_matrix as fm
+
+        rows = fm.run_matrix()
+        writes.append(("README.md", "fault-matrix", fm.summary_table(rows) + "\n"))
+        writes.append(("docs/FAULTS.md", "fault-matrix", fm.markdown_table(rows) + "\n"))
+        for surface, case, strategy, _, misses in rows:
+            if misses:
+                print(f"fault matrix miss: {surface} / {case} / {strategy}: " + "; ".join(misses))
+    stale = []
+    for rel, name, body in writes:
+        page = ROOT / rel
+        text = page.read_text()
+        new = replace_section(text, name, body, rel)
+        if new != text:
+            stale.append(f"{rel} ({name})")
+            if not args.check:
+                page.write_text(new)
     if args.check and stale:
         sys.exit("stale: " + ", ".join(stale) + " (run scripts/update_readme.py)")
 

@@ -4,7 +4,7 @@ bounds the issue names (the bus stops, no lock over 0.1 s above 15 km/h, the sto
 within 10 % of the reference, the heading within 3 deg, at 5 % loss half the regen kept).
 
 Default suite (about 40 s on two cores): every fault kind on wet asphalt with `proposed`, the
-CAN faults on snow with `proposed_plus`, and the two shipped fault scenarios. The whole matrix
+CAN faults and a stuck sensor on snow with `proposed_plus`, and the two shipped fault scenarios. The whole matrix
 (78 cells, ~6 min) is `-m slow` (scripts/test_long.sh): every cell within its bounds but the
 KNOWN_MISSES (which must still miss), and the tables of README.md and docs/FAULTS.md current.
 """
@@ -23,23 +23,15 @@ DEFAULT_CELLS = [("wet_asphalt", c.name, "proposed") for c in fm.CASES] + [
         "frame_drop all 5 %",
         "frame_corrupt all 20 %",
         "bus outage 100 ms",
+        "sensor_stuck fr",  # the stuck-sensor cell with the least margin (heading)
     )
 ]
 
-#: Cells of the full matrix outside a bound, as measured (issue 16, again after issue 14's axle
-#: regulation), for the control law: a stuck wheel-speed sensor on snow turns the bus by 3.3-9 deg
-#: (no steering driver in these runs) and costs 11-14 % of stopping distance.
-KNOWN_MISSES = {
-    ("snow", "sensor_stuck fl", "proposed"): "heading 6.5 deg",
-    ("snow", "sensor_stuck fl", "proposed_plus"): "heading 6.4 deg",
-    ("snow", "sensor_stuck fr", "proposed"): "66.69 m vs 59.80 m, heading 8.3 deg",
-    ("snow", "sensor_stuck fr", "proposed_plus"): "heading 8.9 deg",
-    ("snow", "sensor_stuck fr", "friction_only"): "heading 3.5 deg",
-    ("snow", "sensor_stuck rl", "proposed"): "66.16 m vs 59.80 m, heading 3.3 deg",
-    ("snow", "sensor_stuck rl", "friction_only"): "77.10 m vs 68.75 m",
-    ("snow", "sensor_stuck rr", "proposed"): "67.70 m vs 59.80 m, heading 4.2 deg",
-    ("snow", "sensor_stuck rr", "friction_only"): "78.48 m vs 68.75 m, heading 3.4 deg",
-}
+#: Cells of the full matrix outside a bound, as measured: none since the stuck-sensor handling
+#: of issue 16 (stages/actuate.py; before it 9 stuck-sensor cells on snow missed, 3.3-9 deg of
+#: heading and up to 14 % of stopping distance). A cell that misses again goes here with its
+#: numbers, and must then keep missing until it is fixed.
+KNOWN_MISSES: dict[tuple[str, str, str], str] = {}
 
 _BASELINES: dict[str, dict[str, fm.Outcome]] = {}  # surface -> strategy -> fault-free
 
