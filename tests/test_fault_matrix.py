@@ -4,9 +4,10 @@ bounds the issue names (the bus stops, no lock over 0.1 s above 15 km/h, the sto
 within 10 % of the reference, the heading within 3 deg, at 5 % loss half the regen kept).
 
 Default suite (about 40 s on two cores): every fault kind on wet asphalt with `proposed`, the
-CAN faults and a stuck sensor on snow with `proposed_plus`, and the two shipped fault scenarios. The whole matrix
-(78 cells, ~6 min) is `-m slow` (scripts/test_long.sh): every cell within its bounds but the
-KNOWN_MISSES (which must still miss), and the tables of README.md and docs/FAULTS.md current.
+CAN faults and a stuck sensor on snow with `proposed_plus`, and the two shipped fault
+scenarios. The whole matrix (78 cells, ~6 min) is `-m slow` (scripts/test_long.sh): every cell
+within its bounds but the KNOWN_MISSES (which must still miss), and the tables of README.md and
+docs/FAULTS.md current.
 """
 
 from __future__ import annotations

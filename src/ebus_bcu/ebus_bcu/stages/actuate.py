@@ -5,10 +5,10 @@ Per wheel: a direct valve command is applied as is (an axle without any wheel-sp
 gets the driver pressure: inflate); otherwise the torque target becomes a chamber pressure
 target (capped at the foot-valve pressure) and the valve state that reaches it best
 (pressure.py); a target at the driver's pressure is a pass-through. A wheel-speed sensor judged
-implausible is excluded for good: its wheel takes a pressure target of
-``sensor_fault_pressure_ratio`` times its axle partner's brake torque (select-low with one
-sensor left: below the partner, so an unseen wheel that locked before the exclusion unlocks)
-and the partner's ABS flag.
+implausible is excluded for good: its wheel takes its axle partner's ABS flag and a torque
+target from the partner's low-passed pneumatic torque (`unseen_wheel_torque_nm`: released
+first, so that a wheel that locked unseen spins up, then close to the partner with a yaw-rate
+correction), reached by a dithered valve (`dithered_valve`); docs/CONTROL.md.
 """
 
 from __future__ import annotations
@@ -63,17 +63,22 @@ def unseen_wheel_torque_nm(
     if excluded_s < p.sensor_fault_release_s:
         return p.sensor_fault_release_ratio * partner_nm
     side = 1.0 if i in LEFT else -1.0
-    torque = p.sensor_fault_pressure_ratio * partner_nm - side * p.sensor_fault_yaw_gain_nm_s * yaw_rate_rad_s
-    return clip(torque, p.sensor_fault_release_ratio * partner_nm, p.sensor_fault_max_ratio * partner_nm)
+    torque = (
+        p.sensor_fault_pressure_ratio * partner_nm
+        - side * p.sensor_fault_yaw_gain_nm_s * yaw_rate_rad_s
+    )
+    return clip(
+        torque, p.sensor_fault_release_ratio * partner_nm, p.sensor_fault_max_ratio * partner_nm
+    )
 
 
 def dithered_valve(vs: ValveState, error_pa_s: float, p: BcuParams) -> tuple[ValveState, float]:
     """Valve state of a wheel without its sensor from its integrated pressure error: a pulse
     towards the target once the integral passes ``pressure_deadband_pa`` times
-    ``sensor_fault_dither_s`` (then reset), else hold. One pulse moves a chamber by 10-25 kPa, more than the torque a wheel without
-    feedback should be off by: the nearest-state choice of `valve_for_target` parked it at
-    whatever level its last pulse left (on snow 14 kPa, 15 % of the target, below), where
-    this dithers around the target so that the pressure is right on average."""
+    ``sensor_fault_dither_s`` (then reset), else hold. One pulse moves a chamber by 10-25 kPa,
+    more than the torque of a wheel without feedback should be off by: the nearest-state choice
+    of `valve_for_target` parked it wherever its last pulse had left it (on snow 14 kPa, 15 % of
+    the target, below), where this dithers around the target: right on average."""
     threshold = p.pressure_deadband_pa * p.sensor_fault_dither_s
     if error_pa_s > threshold:
         return command(vs, VALVE_INFLATE, p), 0.0
@@ -128,9 +133,7 @@ def actuate(
     for i in range(N_WHEELS):
         j = est.AXLE_PARTNER[i]
         if e.excluded[i] and not e.excluded[j]:
-            torque = unseen_wheel_torque_nm(
-                i, partner[i], e.excluded_s[i], inp.yaw_rate_rad_s, p
-            )
+            torque = unseen_wheel_torque_nm(i, partner[i], e.excluded_s[i], inp.yaw_rate_rad_s, p)
             tgt = est.pressure_for_torque_pa(torque, gains[i], p)
             p_target[i] = min(tgt, supply)
             error[i] = error_prev_pa_s[i] + (p_target[i] - pressure[i]) * p.cycle_s

@@ -24,9 +24,14 @@ as it released, through the MCU's cycle, its lag and the half-shafts, and drove 
 to 0.4 (epsilon 0.023 below `proposed`, issue 13; docs/CONTROL.md). The motor never drives here
 (M >= 0), so it never takes energy from the battery to release a wheel. The share follows the
 reported capacity every cycle: as the bus slows, the power-limited capacity rises and the motor
-takes torque off the valves; in the low-speed fade it gives it back. (b) **Adaptive de-bias:** the low-passed T_dyna of each wheel (time constant
+takes torque off the valves; in the low-speed fade it gives it back. With a rear wheel-speed
+sensor excluded there is no steady share (only the common dynamic part, never driving), so that
+the actuation stage can hold the unseen wheel below its partner with its valve.
+
+(b) **Adaptive de-bias:** the low-passed T_dyna of each wheel (time constant
 ``bias_adapt_tau_s``) is moved into its steady target, so an overestimated T_steady (mass, load
-share, lagging pneumatic) no longer leaves T_dyna negative on average.
+share, lagging pneumatic) no longer leaves T_dyna negative on average; it is held while the
+target is outside the brakes' range (phase_plane_abs.bias_saturated).
 """
 
 from __future__ import annotations
