@@ -24,6 +24,7 @@ pytestmark = pytest.mark.slow
 KNOWN_SENSOR_FAILURES: dict[tuple[float, str, str, str], float] = {}
 
 
+@pytest.mark.timeout(1200)  # the R13 set through the node graph: 386 s alone on 2 cores here
 def test_r13_through_the_full_graph_matches_the_batch_engine() -> None:
     """Every row of the suite (values, verdicts, runs) is the same through the node graph as
     through the batch engine; which rows fail on the batch engine is pinned in the default
