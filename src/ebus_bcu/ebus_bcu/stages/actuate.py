@@ -58,8 +58,8 @@ def unseen_wheel_torque_nm(
     ``sensor_fault_release_s`` (an unseen wheel that locked before the exclusion spins up), then
     ``sensor_fault_pressure_ratio`` of it plus a yaw-rate correction (``sensor_fault_yaw_gain_nm_s``
     times the yaw rate, towards the side that stops the turn: a left wheel braked less than its
-    partner turns the bus right, negative yaw rate, and gets more), within the release torque
-    and the partner's."""
+    partner turns the bus right, negative yaw rate, and gets more), kept between
+    ``sensor_fault_release_ratio`` and ``sensor_fault_max_ratio`` of the partner's."""
     if excluded_s < p.sensor_fault_release_s:
         return p.sensor_fault_release_ratio * partner_nm
     side = 1.0 if i in LEFT else -1.0
