@@ -18,6 +18,9 @@ else
   echo "test: node/npm not found; the Foxglove tests (tests/foxglove) will be skipped" >&2
 fi
 
+# The plant's compiled cycle (ebus_plant.compiled): compiled once here (about 20 s in a fresh
+# checkout, then loaded from numba's cache in about a second) rather than by each worker.
+.venv/bin/python -c "from ebus_plant import compiled; compiled.available() and print(f'test: the compiled plant cycle ready in {compiled.warm():.1f} s')"
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 # The suite on every core (pytest-xdist: one test file per worker at a time, so module fixtures

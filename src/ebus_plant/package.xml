@@ -14,6 +14,8 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- numba (pip, requirements/requirements.txt) is optional: with it the plant runs its
+       compiled cycle (ebus_plant.compiled), without it the reference, with the same results -->
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -210,8 +210,8 @@ def modulator_chamber(
         area = k.exhaust_flow_area_m2
     elif valve_state == VALVE_HOLD:
         return pc - p_atm, chamber_temperature_k, 0.0
-    else:
-        raise ValueError(f"valve_cmd {valve_state!r}: must be +1 inflate, 0 hold, -1 exhaust")
+    else:  # a constant message: the compiled plant (ebus_plant.compiled) raises it too
+        raise ValueError("valve_cmd: a valve state must be +1 inflate, 0 hold, -1 exhaust")
     if pc == src:
         return pc - p_atm, chamber_temperature_k, 0.0
     theta = chamber_temperature_k / k.supply_temperature_k
@@ -353,13 +353,11 @@ def brake_circuit(
     ch = chamber_pa
     tc = chamber_temperature_k
     cmd = valve_state
-    try:
-        p0, t0, m0 = modulator_chamber(ch[0], tc[0], cmd[0], line_pa, dt_s, k)
-        p1, t1, m1 = modulator_chamber(ch[1], tc[1], cmd[1], line_pa, dt_s, k)
-        p2, t2, m2 = modulator_chamber(ch[2], tc[2], cmd[2], line_pa, dt_s, k)
-        p3, t3, m3 = modulator_chamber(ch[3], tc[3], cmd[3], line_pa, dt_s, k)
-    except ValueError as e:
-        raise ValueError(f"valve_cmd {cmd!r}: {e}") from None
+    check_valve_cmd(cmd)
+    p0, t0, m0 = modulator_chamber(ch[0], tc[0], cmd[0], line_pa, dt_s, k)
+    p1, t1, m1 = modulator_chamber(ch[1], tc[1], cmd[1], line_pa, dt_s, k)
+    p2, t2, m2 = modulator_chamber(ch[2], tc[2], cmd[2], line_pa, dt_s, k)
+    p3, t3, m3 = modulator_chamber(ch[3], tc[3], cmd[3], line_pa, dt_s, k)
     kb = k.brake_gain_nm_per_pa
     return (
         (p0, p1, p2, p3),

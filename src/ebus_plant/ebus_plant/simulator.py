@@ -29,6 +29,8 @@ from typing import Any
 
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.constants import CYCLE_S, VALVE_HOLD, VALVE_INFLATE
+from ebus_plant import compiled
+from ebus_plant.compiled import CompiledCycle
 from ebus_plant.driver import Driver
 from ebus_plant.params import PlantParams
 from ebus_plant.plant import PlantInputs, Sensors, Truth, initial_state, sense, step, truth
@@ -110,6 +112,14 @@ class PlantSimulator:
         self._braked = False
         self._stopped_since: float | None = None
         self.cycle = 0
+        # the same ten steps compiled (ebus_plant.compiled), when numba is there
+        self._compiled = (
+            CompiledCycle(
+                params, self.road, self.driver, self.modulator_faults, self.dt_s, self.state
+            )
+            if compiled.available()
+            else None
+        )
 
     @property
     def t_s(self) -> float:
@@ -120,6 +130,11 @@ class PlantSimulator:
         s = self.state
         valves = tuple(int(v) for v in valve_cmd)
         torque = float(motor_torque_cmd_nm)
+        if self._compiled is not None:
+            self.state = self._compiled.advance(s, valves, torque, self.t_s, STEPS_PER_CYCLE)
+            self.cycle += 1
+            self._track_end()
+            return
         t0, dt, p, road, command = self.t_s, self.dt_s, self.params, self.road, self.driver.command
         faults = self.modulator_faults
         for k in range(STEPS_PER_CYCLE):

@@ -1,0 +1,142 @@
+"""The compiled plant cycle (ebus_plant.compiled) against the reference, plant.step in Python.
+
+Exact equality, not a tolerance: the compiled cycle runs the very formula functions of the plant
+(compiled from their own code) in the same order, so every float must come out bit for bit the
+same. Checked on every shipped scenario (every road kind, the lane-keeping driver, the modulator
+and sensor faults), the state after every cycle, driven by commands that exercise every valve
+state and the motor both ways; then whole batch runs; then bad inputs, which must raise what
+the reference raises.
+"""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from ebus_plant import compiled
+from ebus_plant.plant import PlantState
+from ebus_plant.scenario_wiring import plant_from_parameters
+from ebus_plant.simulator import PlantSimulator
+from ebus_sim.config.parameters import node_parameters
+from ebus_sim.config.scenario import load, shipped_scenarios
+from ebus_sim.engines.batch import run_batch
+
+CYCLES = 150  # 1.5 s of each scenario: the pedal's rise, the first ABS cycles
+
+
+def simulators(monkeypatch, scenario) -> tuple[PlantSimulator, PlantSimulator]:
+    """(reference, compiled) plants of the same run, as the batch engine builds them."""
+    values = node_parameters(scenario, "proposed", "lockstep")["plant"]
+    monkeypatch.setenv(compiled.ENV_SWITCH, "0")
+    ref = plant_from_parameters(values).sim
+    monkeypatch.setenv(compiled.ENV_SWITCH, "1")
+    fast = plant_from_parameters(values).sim
+    assert ref._compiled is None and fast._compiled is not None
+    return ref, fast
+
+
+def commands(n: int, seed: int) -> list[tuple[tuple[int, ...], float]]:
+    """Valve commands drawn per wheel (inflate, hold and exhaust, held a few cycles) and a motor
+    torque from full regen to drive."""
+    rng = random.Random(seed)
+    out, valves = [], (1, 1, 1, 1)
+    for k in range(n):
+        if k % 3 == 0:
+            valves = tuple(rng.choice((1, 0, -1)) for _ in range(4))
+        out.append((valves, rng.uniform(-2500.0, 800.0)))
+    return out
+
+
+@pytest.mark.parametrize("name", shipped_scenarios())
+def test_every_cycle_of_every_scenario_equals_the_reference(monkeypatch, name) -> None:
+    scenario, _ = load(name)
+    ref, fast = simulators(monkeypatch, scenario)
+    for k, (valves, torque) in enumerate(commands(CYCLES, seed=len(name))):
+        assert fast.sense() == ref.sense(), f"{name}: cycle {k}: sensors differ"
+        ref.advance_cycle(valves, torque)
+        fast.advance_cycle(valves, torque)
+        assert fast.state == ref.state, f"{name}: cycle {k}: states differ"
+        assert fast.finished() == ref.finished()
+        if ref.finished():
+            break
+    assert type(fast.state.compressor_on) is bool
+    assert all(type(v) is int for v in fast.state.valve_state + fast.state.valve_cmd_line)
+
+
+@pytest.mark.parametrize(
+    ("name", "strategy"),
+    [
+        ("split_mu_50_laden_steer", "proposed_plus"),  # lane keeping, a split road
+        ("r13_warning_modulator_wet_50_laden", "proposed"),  # a modulator fault
+        ("transition_high_low_50_laden", "friction_only"),
+    ],
+)
+def test_a_whole_batch_run_equals_the_reference(monkeypatch, name, strategy) -> None:
+    scenario, _ = load(name)
+    runs = {}
+    for switch in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV_SWITCH, switch)
+        runs[switch] = run_batch(scenario, strategy)
+    ref, fast = runs["0"], runs["1"]
+    assert fast.cycles == ref.cycles
+    assert fast.plant.state == ref.plant.state
+    for field in ("vx_mps", "y_m", "wheel_speed_rad_s", "chamber_pressure_pa", "motor_torque_nm"):
+        assert np.array_equal(getattr(fast.series, field), getattr(ref.series, field)), field
+    assert fast.metrics.keys() == ref.metrics.keys()
+    for key, value in ref.metrics.items():
+        assert fast.metrics[key] == value or (value != value and fast.metrics[key] != value), key
+
+
+def test_flat_state_round_trip(monkeypatch) -> None:
+    scenario, _ = load("split_mu_50_laden_steer")
+    ref, _ = simulators(monkeypatch, scenario)
+    for valves, torque in commands(30, seed=1):
+        ref.advance_cycle(valves, torque)
+    s = ref.state
+    cc = compiled.CompiledCycle(ref.params, ref.road, ref.driver, (), ref.dt_s)
+    back = compiled.unflatten(compiled.flatten(s, cc.n_line, cc.n_hose), cc.n_line)
+    assert isinstance(back, PlantState) and back == s
+    assert [type(v) for v in back] == [type(v) for v in s]
+
+
+@pytest.mark.parametrize(
+    ("valves", "torque", "match"),
+    [
+        ((1, 1, 3, 1), 0.0, r"valve_cmd \(1, 1, 3, 1\)"),
+        ((1, 1, 1, 1), float("nan"), "non-finite plant input"),
+        ((1, 1, 1, 1), float("inf"), "non-finite plant input"),
+    ],
+)
+def test_a_bad_input_raises_what_the_reference_raises(monkeypatch, valves, torque, match) -> None:
+    scenario, _ = load("wet_asphalt_50_laden")
+    ref, fast = simulators(monkeypatch, scenario)
+    for v, t in commands(20, seed=2):
+        ref.advance_cycle(v, t)
+        fast.advance_cycle(v, t)
+    before = fast.state
+    with pytest.raises(ValueError, match=match) as want:
+        ref.advance_cycle(valves, torque)
+    with pytest.raises(ValueError, match=match) as got:
+        fast.advance_cycle(valves, torque)
+    assert str(got.value) == str(want.value)
+    assert fast.state is before and fast.state == ref.state
+    ref.advance_cycle((0, 0, 0, 0), 0.0)  # and both go on from there alike
+    fast.advance_cycle((0, 0, 0, 0), 0.0)
+    assert fast.state == ref.state
+
+
+def test_switched_off_runs_the_reference(monkeypatch) -> None:
+    scenario, _ = load("wet_asphalt_50_laden")
+    ref, _ = simulators(monkeypatch, scenario)  # leaves the switch on
+    monkeypatch.setenv(compiled.ENV_SWITCH, "0")
+    assert not compiled.available()
+    sim = PlantSimulator(
+        ref.params,
+        {"road": {"surface": "wet_asphalt"}, "duration_s": 5, "initial_speed_kmh": 50},
+        0.6,
+    )
+    assert sim._compiled is None
+    sim.advance_cycle((1, 1, 1, 1), 0.0)
+    assert sim.state.t_s == pytest.approx(0.01)
