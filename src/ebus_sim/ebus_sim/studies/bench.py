@@ -69,8 +69,11 @@ def codec_us_per_frame(n: int = 2000) -> float:
     return worst
 
 
-def plant_us_per_step(cycles: int = 300) -> float:
-    """One 1 kHz plant step inside the cycle-level simulator, braking on wet asphalt."""
+def plant_us_per_step(cycles: int = 300, compiled: bool = True) -> float:
+    """One 1 kHz plant step inside the cycle-level simulator, braking on wet asphalt: the
+    compiled cycle's (ebus_plant.compiled: a tenth of a cycle, its state conversion included)
+    or, ``compiled=False``, the reference ``plant.step``."""
+    from ebus_plant.compiled import ENV_SWITCH
     from ebus_plant.params import default_params_path, load_plant_params
     from ebus_plant.simulator import STEPS_PER_CYCLE, PlantSimulator
 
@@ -82,8 +85,16 @@ def plant_us_per_step(cycles: int = 300) -> float:
         "duration_s": 60,
     }
     runs = []
-    for _ in range(3):
-        sim = PlantSimulator(p, scen, 0.6)
+    switch = os.environ.get(ENV_SWITCH)
+    os.environ[ENV_SWITCH] = "1" if compiled else "0"
+    try:
+        sims = [PlantSimulator(p, scen, 0.6) for _ in range(3)]
+    finally:
+        if switch is None:
+            del os.environ[ENV_SWITCH]
+        else:
+            os.environ[ENV_SWITCH] = switch
+    for sim in sims:
         cmds = [(1, 1, 1, 1), (0, 0, 0, 0), (-1, -1, -1, -1)]
         t0 = time.perf_counter()
         for k in range(cycles):
@@ -624,7 +635,11 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
 
     res: dict[str, Any] = {"machine": machine()}
     res["codec_us_per_frame_worst"] = codec_us_per_frame(500 if quick else 2000)
-    res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
+    from ebus_plant import compiled
+
+    res["plant_reference_us_per_step"] = plant_us_per_step(100 if quick else 300, False)
+    if compiled.available():
+        res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
     trips = 300 if quick else 2000
     res["traffic"], traffic = graph_traffic()
     # the hops, the batch engine and the graph alternately, so that a busy minute on this shared
@@ -681,8 +696,17 @@ def format_bench(r: dict[str, Any]) -> str:
         f"machine: {r['machine']}",
         f"CAN codec (encode+E2E+pack+unpack+check+decode), worst frame: "
         f"{r['codec_us_per_frame_worst']:.1f} us   (target <= 50 us)",
-        f"plant step (1 kHz, all models): {r['plant_us_per_step']:.1f} us   (target <= 40 us)",
     ]
+    ref = r.get("plant_reference_us_per_step")
+    if "plant_us_per_step" in r and ref:
+        lines.append(
+            f"plant step (1 kHz, all models): compiled {r['plant_us_per_step']:.1f} us, "
+            f"reference (Python) {ref:.1f} us, {ref / r['plant_us_per_step']:.0f}x   "
+            "(target <= 40 us)"
+        )
+    else:
+        step = r.get("plant_us_per_step", ref)
+        lines.append(f"plant step (1 kHz, all models): {step:.1f} us   (target <= 40 us)")
     hop = r["hop_latency_us"]
     lines.append(
         f"rclpy hop in one process: EventsExecutor {hop['events']:.0f} us, "
