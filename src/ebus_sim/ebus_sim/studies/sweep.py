@@ -39,7 +39,7 @@ from ebus_sim.studies.sweep_results import (
     write_tables,
 )
 from ebus_sim.studies.sweep_spec import Plan, SweepSpec, SweepSpecError, plan
-from ebus_sim.studies.sweep_worker import code_version, run_point
+from ebus_sim.studies.sweep_worker import code_version, run_point, warm_worker
 
 TABLE_REFRESH_S = 10.0
 PLOT_REFRESH_S = 30.0
@@ -53,7 +53,7 @@ class SweepOutcome:
     ran: int  # points run this time (the others were resumed)
     failed: int
     wall_s: float  # from the first submission to the last result
-    startup_s: float  # cluster start (or connection) until ready
+    startup_s: float  # cluster start (or connection) until ready, the workers warmed
     sim_s: float  # simulated seconds of the points run this time
 
     @property
@@ -136,14 +136,19 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         finally:
             client.close()
         return
+    import dask
+
     n = workers or default_workers()
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
+    # Dask's statistical profiler samples each worker's threads every 10 ms: on this 2-core
+    # machine it cost the sweep 15 % of its throughput (docs/SPEED.md); off for our workers
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
     try:
         with Client(cluster) as client:
             yield client
@@ -241,6 +246,10 @@ def run_sweep(
         with dask_client(scheduler, workers) as client:
             from distributed import as_completed
 
+            try:  # imports, parameters, the compiled plant: start-up, not the points' time
+                client.run(warm_worker)
+            except Exception as exc:  # a worker that cannot even warm up fails its points
+                print(f"sweep: warming the workers failed: {type(exc).__name__}: {exc}", file=log)
             startup_s = time.monotonic() - t_start
             t_submit = time.monotonic()
             futures = client.map(

@@ -2,7 +2,7 @@
 
 A worker process parses the shipped parameter files once (the loader's own cache,
 `ebus_msgs_py.params`: each run gets its own copy) and computes the code version once
-(`code_version`). `run_point` never raises: a failure (an
+(`code_version`); `warm_worker` does that and loads the compiled plant before the first point. `run_point` never raises: a failure (an
 exception, or the point's timeout) is returned as the point's ``error``.
 
 The timeout is enforced inside the worker: a timer thread raises `PointTimeout` in the thread
@@ -122,6 +122,18 @@ def _run(task: dict[str, Any]) -> tuple[dict[str, Any], float]:
         with point_timeout(task["timeout_s"]):
             o = run_scenario(str(path), task["strategy"], engine="graph", overrides=overrides)
     return o.metrics, o.sim_s
+
+
+def warm_worker() -> str:
+    """What every point needs once per worker process, done before the first point (the sweep
+    counts it as start-up): the engines' imports, the code version and the plant's compiled
+    cycle (ebus_plant.compiled: compiled, or loaded from numba's cache, about a second)."""
+    from ebus_plant import compiled
+    from ebus_sim.engines import batch  # noqa: F401 (the import is the work)
+
+    if compiled.available():
+        compiled.warm()
+    return code_version()
 
 
 def run_point(task: dict[str, Any]) -> dict[str, Any]:
