@@ -621,6 +621,24 @@ def batch_marginal_rtf(repeats: int = 5) -> dict[str, float]:
     }
 
 
+def compiled_plant_load_s(repeats: int = 3) -> float:
+    """What a fresh process pays before its first compiled plant cycle (importing numba, loading
+    the cycle from numba's cache, ebus_plant.compiled.warm): the fastest of ``repeats`` fresh
+    interpreters, each timing itself from before its first ebus_plant import."""
+    code = (
+        "import time; t0 = time.perf_counter(); from ebus_plant import compiled; "
+        "compiled.available(); compiled.warm(); print(time.perf_counter() - t0)"
+    )
+    from ebus_plant import compiled
+
+    compiled.warm()  # compile first if the cache is cold: the load is what is measured
+    out = []
+    for _ in range(repeats):
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        out.append(float(r.stdout.split()[-1]))
+    return min(out)
+
+
 def sweep_throughput(quick: bool = False) -> dict[str, Any]:
     """`ebus sweep` on a LocalCluster with two workers: 3 s stops (issue 12's goal: >= 300
     simulated s per wall s), from the first submission to the last result; start-up apart."""
@@ -640,6 +658,7 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
     res["plant_reference_us_per_step"] = plant_us_per_step(100 if quick else 300, False)
     if compiled.available():
         res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
+        res["compiled_plant_load_s"] = compiled_plant_load_s(1 if quick else 3)
     trips = 300 if quick else 2000
     res["traffic"], traffic = graph_traffic()
     # the hops, the batch engine and the graph alternately, so that a busy minute on this shared
@@ -704,6 +723,11 @@ def format_bench(r: dict[str, Any]) -> str:
             f"reference (Python) {ref:.1f} us, {ref / r['plant_us_per_step']:.0f}x   "
             "(target <= 40 us)"
         )
+        if "compiled_plant_load_s" in r:
+            lines.append(
+                f"  the compiled plant costs a process {r['compiled_plant_load_s']:.2f} s once "
+                "(importing numba, loading the cycle from its cache)"
+            )
     else:
         step = r.get("plant_us_per_step", ref)
         lines.append(f"plant step (1 kHz, all models): {step:.1f} us   (target <= 40 us)")

@@ -2,8 +2,9 @@
 
 A worker process parses the shipped parameter files once (the loader's own cache,
 `ebus_msgs_py.params`: each run gets its own copy) and computes the code version once
-(`code_version`); `warm_worker` does that and loads the compiled plant before the first point. `run_point` never raises: a failure (an
-exception, or the point's timeout) is returned as the point's ``error``.
+(`code_version`); `warm_worker` does that and loads the compiled plant before the first point.
+`run_point` never raises: a failure (an exception, or the point's timeout) is returned as the
+point's ``error``.
 
 The timeout is enforced inside the worker: a timer thread raises `PointTimeout` in the thread
 running the point (CPython's PyThreadState_SetAsyncExc), which the pure-Python engines see at
