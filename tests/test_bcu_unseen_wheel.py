@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 import pytest
-from test_bcu_regen_share import REAR_ABS, estimate, memory, supervision
 
 from ebus_bcu import estimation as est
 from ebus_bcu.params import load_bcu_params
@@ -20,6 +19,7 @@ from ebus_bcu.stages.actuate import dithered_valve, unseen_wheel_torque_nm
 from ebus_bcu.strategies.base import ControlMemory
 from ebus_bcu.strategies.phase_plane_abs import phase_plane_wheels
 from ebus_bcu.strategies.proposed_plus import motor_share_nm
+from helpers.bcu_records import REAR_ABS, estimate, memory, supervision
 
 P = load_bcu_params(overrides={"strategy": "proposed"})
 PARTNER_NM = 3000.0
