@@ -3,7 +3,7 @@
 and optionally the results, robustness, R13 and bench blocks from files written by `ebus`
 (--results F.md, --robustness F.md from `ebus robustness --markdown`, --r13 F.json from
 `ebus r13 --strategy all --json F.json`, --bench F.txt, --regen-mc F.md; --fault-matrix runs the
-whole fault matrix itself, 78 batch runs, ~6 min on 2 cores). --check writes nothing and fails if
+whole fault matrix itself, 78 batch runs, ~35 s on 2 cores). --check writes nothing and fails if
 a page is stale.
 
 A block sits between `<!-- NAME:start -->` and `<!-- NAME:end -->` in the page BLOCKS names:
@@ -59,7 +59,7 @@ def main() -> None:
     ap.add_argument("--bench", type=Path, help="text to put in the bench block")
     ap.add_argument("--regen-mc", type=Path, help="Markdown for the regen-mc block (regen_mc.py)")
     ap.add_argument(
-        "--fault-matrix", action="store_true", help="run the fault matrix (~6 min) for its blocks"
+        "--fault-matrix", action="store_true", help="run the fault matrix (~35 s) for its blocks"
     )
     ap.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is stale")
     args = ap.parse_args()

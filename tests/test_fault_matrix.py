@@ -5,7 +5,7 @@ within 10 % of the reference, the heading within 3 deg, at 5 % loss half the reg
 
 Default suite (about 40 s on two cores): every fault kind on wet asphalt with `proposed`, the
 CAN faults and a stuck sensor on snow with `proposed_plus`, and the two shipped fault
-scenarios. The whole matrix (78 cells, ~6 min) is `-m slow` (scripts/test_long.sh): every cell
+scenarios. The whole matrix (78 cells, ~35 s on two cores) is `-m slow` (scripts/test_long.sh): every cell
 within its bounds but the KNOWN_MISSES (which must still miss), and the tables of README.md and
 docs/FAULTS.md current.
 """
@@ -127,9 +127,19 @@ def test_shipped_fault_scenarios(name):
         assert diag["e2e_state.MCU_Status"] == 2  # VALID at the end: recovered
 
 
+def test_the_matrix_in_processes_gives_the_rows_of_one_process():
+    """run_matrix spreads its runs over processes; the rows (outcomes, verdicts, order) are
+    those of the same runs in this process."""
+    case = fm.CASE_BY_NAME["bus outage 100 ms"]
+    kwargs = {"surfaces": ["wet_asphalt"], "strategies": ["proposed_plus"], "cases": [case]}
+    serial = fm.run_matrix(**kwargs, workers=1)
+    assert fm.run_matrix(**kwargs, workers=2) == serial
+    assert [(r[0], r[1], r[2]) for r in serial] == [("wet_asphalt", case.name, "proposed_plus")]
+
+
 @pytest.fixture(scope="module")
 def full_matrix():
-    """Every cell of the matrix, run once (about 5 min on two cores)."""
+    """Every cell of the matrix, run once (on every core)."""
     return fm.run_matrix()
 
 

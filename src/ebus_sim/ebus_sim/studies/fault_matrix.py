@@ -24,7 +24,9 @@ the random ones, which act from the start.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -203,12 +205,6 @@ def check(
     return misses
 
 
-def baselines_of(surface: str, strategies: Iterable[str]) -> dict[str, Outcome]:
-    """Fault-free outcomes per strategy (plus friction_only and no_abs, the references)."""
-    names = dict.fromkeys([*strategies, "friction_only", "no_abs"])
-    return {s: run_cell(surface, s, None) for s in names}
-
-
 def markdown_table(rows: Iterable[tuple[str, str, str, Outcome, list[str]]]) -> str:
     """The README's fault matrix table from (surface, case name, strategy, outcome, misses)."""
     lines = [
@@ -227,19 +223,38 @@ def markdown_table(rows: Iterable[tuple[str, str, str, Outcome, list[str]]]) -> 
     return "\n".join(lines)
 
 
+def _run_job(job: tuple[str, str, FaultCase | None]) -> Outcome:
+    return run_cell(*job)
+
+
 def run_matrix(
     surfaces: Iterable[str] = tuple(SURFACES),
     strategies: Iterable[str] = STRATEGIES,
     cases: Iterable[FaultCase] = CASES,
+    workers: int | None = None,
 ) -> list[tuple[str, str, str, Outcome, list[str]]]:
-    """Every cell: (surface, case name, strategy, outcome, misses)."""
-    strategies, cases = tuple(strategies), tuple(cases)
+    """Every cell: (surface, case name, strategy, outcome, misses). The runs (the cells and the
+    fault-free baselines) go to ``workers`` processes (default: one per core; 1: this process);
+    the rows come out in the same order either way."""
+    surfaces, strategies, cases = tuple(surfaces), tuple(strategies), tuple(cases)
+    references = tuple(dict.fromkeys([*strategies, "friction_only", "no_abs"]))
+    keys: list[tuple[str, str, int]] = []  # (surface, strategy, case index; -1 fault-free)
+    for surface in surfaces:
+        keys += [(surface, s, -1) for s in references]
+        keys += [(surface, s, i) for i in range(len(cases)) for s in strategies]
+    jobs = [(sf, s, cases[i] if i >= 0 else None) for sf, s, i in keys]
+    n = workers or len(os.sched_getaffinity(0))
+    if n > 1:
+        with ProcessPoolExecutor(n) as pool:  # the batch engine needs no ROS: plain processes
+            outcomes = dict(zip(keys, pool.map(_run_job, jobs), strict=True))
+    else:
+        outcomes = dict(zip(keys, map(_run_job, jobs), strict=True))
     rows = []
     for surface in surfaces:
-        base = baselines_of(surface, strategies)
-        for case in cases:
+        base = {s: outcomes[(surface, s, -1)] for s in references}
+        for i, case in enumerate(cases):
             for strategy in strategies:
-                got = run_cell(surface, strategy, case)
+                got = outcomes[(surface, strategy, i)]
                 rows.append((surface, case.name, strategy, got, check(case, strategy, got, base)))
     return rows
 
