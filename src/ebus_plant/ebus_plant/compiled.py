@@ -30,6 +30,7 @@ import hashlib
 import math
 import os
 import sys
+import threading
 import time
 import types
 from pathlib import Path
@@ -47,7 +48,7 @@ numba: Any = None  # imported on first use (importing numba costs about a second
 
 _FORMULA_MODULES = (tyre, body, pneumatics, motor, battery, driveline)
 ENV_SWITCH = "EBUS_PLANT_COMPILED"
-COMPILE_NOTE_S = 3.0  # a first call this long compiled (a cache load takes well under 1 s)
+COMPILE_NOTE_S = 3.0  # a first call this long compiles (a cache load takes about 1 s)
 
 
 def available() -> bool:
@@ -626,6 +627,15 @@ def compiled_cycle() -> Any:
     return _CYCLE
 
 
+def _compiling_note() -> None:
+    print(
+        "ebus_plant: compiling the plant's cycle (numba; about 20 s once per checkout and "
+        f"change of the plant's sources; {ENV_SWITCH}=0 runs the Python reference instead)...",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
 class CompiledCycle:
     """One run's compiled plant: ``advance`` = ``PlantSimulator.advance_cycle``'s ten steps."""
 
@@ -711,7 +721,13 @@ class CompiledCycle:
             # types), then its entry point for them: the dispatcher would type the six
             # constant sets again every call (20 us of a 35 us call, measured)
             t0 = time.perf_counter()
-            code = self._cycle(*args)
+            note = threading.Timer(COMPILE_NOTE_S, _compiling_note)  # a cold cache: say why
+            note.daemon = True
+            note.start()
+            try:
+                code = self._cycle(*args)
+            finally:
+                note.cancel()
             took = time.perf_counter() - t0
             if took > COMPILE_NOTE_S:
                 print(
