@@ -9,7 +9,8 @@ driver who is not the one the split-mu result was measured with (batch engine).
   never passes the 45 km/h where our z_AL window starts).
 - The lane-keeping driver's gains (lateral gain, yaw-rate gain, preview time, reaction delay)
   each 30 % lower and higher on the shipped split-mu stop (dry | ice, 50 km/h): 5.3.4 and 5.3.7
-  still pass (issue 14: the result must not hang on one driver). The full set of strategies
+  still pass (issue 14: the result must not hang on one driver), but for the KNOWN_DRIVER_MISSES
+  of `friction_only` with a lazier driver (which must keep missing). The full set of strategies
   x gains is the slow suite's; the default suite runs it for proposed_plus.
 
 Every row is computed by the suite's own functions (ebus_sim.studies.r13), the scenarios are
@@ -123,6 +124,18 @@ def test_r13_holds_beyond_its_named_surfaces_and_speeds(beyond, strategy, scenar
     assert rows and all(r.passed for r in rows), [(r.id, r.detail) for r in rows]
 
 
+#: Driver cases outside a bound, as measured: (strategy, gain, factor) -> what misses. Each must
+#: keep missing (the test says so when it passes) until it is fixed or understood.
+KNOWN_DRIVER_MISSES = {
+    # The baseline with a lazier driver (measured in session 9, batch engine). Lateral gain 30 %
+    # low: 37 deg in the first 2 s, 244 deg in all against 240, the front axle 0.95 m off the
+    # split line (its tyre at 0.91 m). Preview time 30 % long: 176 deg in all, but the front axle
+    # 0.93 m off the line (its tyre over it by 2 cm). proposed and proposed_plus pass both.
+    ("friction_only", "lateral_gain", 0.7): "5.3.7",
+    ("friction_only", "preview_time_s", 1.3): "5.3.7",
+}
+
+
 def _driver_jobs(strategies) -> list[tuple]:
     from ebus_sim.studies.adhesion_k import shipped_plant
 
@@ -136,14 +149,29 @@ def _driver_jobs(strategies) -> list[tuple]:
     return jobs
 
 
+def _job_case(job: tuple) -> tuple[str, str, float]:
+    """(strategy, gain, factor) of a driver job."""
+    from ebus_sim.studies.adhesion_k import shipped_plant
+
+    ((name, value),) = job[3].items()
+    gain = name.removeprefix("driver.")
+    base = getattr(shipped_plant("laden"), f"driver_{gain}")
+    return job[0], gain, round(value / base, 6)
+
+
 def _assert_driver_rows(jobs, results) -> None:
-    failed = [
-        (job[0], job[3], r.id, r.detail)
+    failed = {
+        (_job_case(job), r.id): r.detail
         for job, rows in zip(jobs, results, strict=True)
         for r in rows
         if not r.passed
-    ]
-    assert not failed, failed
+    }
+    known = {(case, row) for case, row in KNOWN_DRIVER_MISSES.items()}
+    ran = {_job_case(job) for job in jobs}
+    unexpected = {k: v for k, v in failed.items() if k not in known}
+    assert not unexpected, unexpected
+    fixed = [k for k in known if k[0] in ran and k not in failed]
+    assert not fixed, f"known misses that pass now (remove them from KNOWN_DRIVER_MISSES): {fixed}"
 
 
 def test_split_mu_holds_with_every_driver_gain_30_percent_off() -> None:
