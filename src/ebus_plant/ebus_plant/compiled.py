@@ -82,8 +82,9 @@ SOURCE_HASH = _source_hash()
 
 
 def _check_valve_cmd_compiled(valve_cmd: Any) -> None:
-    """``pneumatics.check_valve_cmd`` in compiled code: the same check, a constant message
-    (the cycle's caller raises the reference's message, see ``CompiledCycle.advance``)."""
+    """``pneumatics.check_valve_cmd`` in compiled code (``brake_circuit`` calls it): the same
+    check, a constant message; the cycle checks its commands before, so that the caller raises
+    the reference's message (``CompiledCycle._raise``)."""
     for c in valve_cmd:
         if c != 1 and c != 0 and c != -1:
             raise ValueError("valve_cmd: a valve state must be +1 inflate, 0 hold, -1 exhaust")
@@ -261,7 +262,6 @@ F = types.ModuleType("ebus_plant.compiled.F")
 _FORMULAS = (
     body.steering_angle_rad,
     pneumatics.foot_valve_pressure_pa,
-    pneumatics.check_valve_cmd,
     pneumatics.modulator_valves,
     pneumatics.brake_circuit,
     pneumatics.reservoir,
@@ -467,7 +467,7 @@ def _make_cycle(source_hash: str) -> Any:
                 for j in range(n_line - 1):
                     y[line0 + j] = y[line0 + j + 1]
                 y[line0 + n_line - 1] = p_fv
-            F.check_valve_cmd(acting)
+            # (step's check_valve_cmd: done above, with the reference's message)
             # the hose's delay of the commands
             if n_hose == 0:
                 cmd = acting
