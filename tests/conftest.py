@@ -1,4 +1,5 @@
-"""Shared fixtures: ROS isolation per test process and per test, spin and lockstep helpers.
+"""Shared fixtures: ROS isolation per test process and per test, spin and lockstep helpers, the
+compiled plant loaded once per test process.
 
 Each pytest process reserves its own ROS_DOMAIN_ID and restricts discovery to localhost
 (helpers.ros, imported here before any test creates a Context). Every node test gets a fresh
@@ -12,6 +13,17 @@ from collections.abc import Callable, Iterator
 import pytest
 
 from helpers.ros import DOMAIN_ID, spin_until
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_plant() -> None:
+    """The plant's compiled cycle loaded (or compiled, with a cold cache) once per pytest
+    process before its first test: a test that times a run, or gives a sweep point a
+    timeout, does not pay for it (scripts/test.sh compiles it before the suite already)."""
+    from ebus_plant import compiled
+
+    if compiled.available():
+        compiled.warm()
 
 
 @pytest.fixture(scope="session")

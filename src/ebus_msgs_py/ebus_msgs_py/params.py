@@ -245,7 +245,20 @@ def _read_yaml(path: Path) -> Any:
             hit = _YAML_CACHE[key] = (text, yaml.safe_load(text))
     except (OSError, yaml.YAMLError) as exc:
         raise ParameterError(f"cannot read parameter file {path}: {exc}") from None
-    return copy.deepcopy(hit[1])  # callers may change what they get; the cache stays as read
+    return _copy_tree(hit[1])  # callers may change what they get; the cache stays as read
+
+
+def _copy_tree(value: Any) -> Any:
+    """A copy of parsed YAML (mappings, lists, immutable scalars) deep enough that no caller's
+    change reaches the cache: copy.deepcopy's result, about ten times faster (a sweep plans
+    and runs hundreds of points from the same files)."""
+    if type(value) is dict:
+        return {k: _copy_tree(v) for k, v in value.items()}
+    if type(value) is list:
+        return [_copy_tree(v) for v in value]
+    if isinstance(value, dict | list | set):  # not what yaml.safe_load gives for our files
+        return copy.deepcopy(value)
+    return value
 
 
 def _section(data: Mapping[str, Any], node: str) -> Mapping[str, Any] | None:

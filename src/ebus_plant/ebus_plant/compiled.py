@@ -720,21 +720,8 @@ class CompiledCycle:
             # through numba's dispatcher once (it compiles or loads the cache for these
             # types), then its entry point for them: the dispatcher would type the six
             # constant sets again every call (20 us of a 35 us call, measured)
-            t0 = time.perf_counter()
-            note = threading.Timer(COMPILE_NOTE_S, _compiling_note)  # a cold cache: say why
-            note.daemon = True
-            note.start()
-            try:
-                code = self._cycle(*args)
-            finally:
-                note.cancel()
-            took = time.perf_counter() - t0
-            if took > COMPILE_NOTE_S:
-                print(
-                    f"ebus_plant: compiled the plant's cycle in {took:.0f} s "
-                    "(numba, cached for the next runs)",
-                    file=sys.stderr,
-                )
+            # (_first_call if this process has not compiled or loaded it yet)
+            code = self._cycle(*args) if self._cycle.overloads else self._first_call(args)
             sig = tuple(self._cycle.typeof_pyval(a) for a in args)
             self._entry = self._cycle.overloads[sig].entry_point
         else:
@@ -744,6 +731,28 @@ class CompiledCycle:
         self._x = y
         self._state = unflatten(y, self.n_line)
         return self._state
+
+    def _first_call(self, args: tuple) -> int:
+        """The process's first cycle call: numba compiles the cycle or loads it from its cache;
+        a note on the terminal if that takes long (a cold cache). Only here: a thread started
+        within every run could be cut by a sweep point's timeout (an exception raised
+        asynchronously in the point's thread) and leave the threading module's lock held."""
+        t0 = time.perf_counter()
+        note = threading.Timer(COMPILE_NOTE_S, _compiling_note)
+        note.daemon = True
+        note.start()
+        try:
+            code = self._cycle(*args)
+        finally:
+            note.cancel()
+        took = time.perf_counter() - t0
+        if took > COMPILE_NOTE_S:
+            print(
+                f"ebus_plant: compiled the plant's cycle in {took:.0f} s "
+                "(numba, cached for the next runs)",
+                file=sys.stderr,
+            )
+        return code
 
     def _raise(self, code: int) -> None:
         e = self.err

@@ -421,6 +421,7 @@ def plan(spec: SweepSpec, base_dir: Path, out: Path, code_version: str) -> Plan:
     points: list[Point] = []
     scenario_files: dict[str, str] = {}
     parsed: dict[str, Any] = {}
+    copies: dict[str, tuple[str, str, str]] = {}  # scenario fields set -> (text, file, name)
     checked: set[str] = set()
     for (ref, file_ref, stem, base_text), strategy in itertools.product(
         bases, spec.strategy_names()
@@ -438,18 +439,22 @@ def plan(spec: SweepSpec, base_dir: Path, out: Path, code_version: str) -> Plan:
                     if k.startswith(SCENARIO_PREFIX)
                 }
                 if scen_set:
-                    doc = copy.deepcopy(base_doc)
-                    doc.setdefault("name", stem)
-                    try:
-                        for path, v in scen_set.items():
-                            _set_path(doc, path, v)
-                    except ValueError as exc:
-                        raise SweepSpecError(f"{where}: {label}: {exc}") from None
-                    text = yaml.safe_dump(doc, sort_keys=False)
-                    digest = hashlib.sha256(text.encode()).hexdigest()[:10]
-                    scen_file = str((out / "scenarios" / f"{stem}__{digest}.yaml").resolve())
+                    # points that set the same scenario fields share one scenario copy
+                    copy_key = json.dumps([file_ref, scen_set], sort_keys=True, default=str)
+                    if copy_key not in copies:
+                        doc = copy.deepcopy(base_doc)
+                        doc.setdefault("name", stem)
+                        try:
+                            for path, v in scen_set.items():
+                                _set_path(doc, path, v)
+                        except ValueError as exc:
+                            raise SweepSpecError(f"{where}: {label}: {exc}") from None
+                        text = yaml.safe_dump(doc, sort_keys=False)
+                        digest = hashlib.sha256(text.encode()).hexdigest()[:10]
+                        scen_file = str((out / "scenarios" / f"{stem}__{digest}.yaml").resolve())
+                        copies[copy_key] = (text, scen_file, f"{stem}__{digest}")
+                    text, scen_file, name = copies[copy_key]
                     scenario_files[scen_file] = text
-                    name = f"{stem}__{digest}"
                 else:
                     text, scen_file, name = base_text, file_ref, stem
                 if text not in parsed:
