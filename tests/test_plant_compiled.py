@@ -140,3 +140,31 @@ def test_switched_off_runs_the_reference(monkeypatch) -> None:
     assert sim._compiled is None
     sim.advance_cycle((1, 1, 1, 1), 0.0)
     assert sim.state.t_s == pytest.approx(0.01)
+
+
+def test_a_command_can_prefer_the_reference_and_the_switch_wins(monkeypatch) -> None:
+    scenario, _ = load("wet_asphalt_50_laden")
+    values = node_parameters(scenario, "proposed", "lockstep")["plant"]
+    monkeypatch.delenv(compiled.ENV_SWITCH, raising=False)
+    with compiled.preferred(False):
+        assert plant_from_parameters(values).sim._compiled is None
+        monkeypatch.setenv(compiled.ENV_SWITCH, "1")  # the variable says otherwise: it wins
+        assert plant_from_parameters(values).sim._compiled is not None
+        monkeypatch.delenv(compiled.ENV_SWITCH)
+    assert plant_from_parameters(values).sim._compiled is not None  # restored after the block
+
+
+def test_one_short_run_prefers_the_reference_unless_it_is_loaded(monkeypatch) -> None:
+    from ebus_sim.cli import build_parser
+    from ebus_sim.commands.run import _compiled_pays
+
+    assert compiled.loaded()  # this test process loaded it (tests/conftest.py)
+    assert compiled.one_run_prefers_compiled(4.0)  # paid already: use it
+    monkeypatch.setattr(compiled, "loaded", lambda: False)
+    assert not compiled.one_run_prefers_compiled(12.0)  # 1200 cycles: less than its load
+    assert compiled.one_run_prefers_compiled(compiled.BREAK_EVEN_CYCLES * 0.01)
+    run = build_parser().parse_args
+    assert not _compiled_pays(run(["run", "wet_asphalt_50_laden"]))  # duration 10 s
+    assert _compiled_pays(run(["run", "ice_50_laden"]))  # 36 s
+    assert _compiled_pays(run(["run", "wet_asphalt_50_laden", "--processes"]))
+    assert _compiled_pays(run(["run", "wet_asphalt_50_laden", "--mode", "realtime"]))

@@ -25,6 +25,7 @@ fresh checkout compiles it (docs/SPEED.md states the cost).
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import hashlib
 import math
@@ -33,6 +34,7 @@ import sys
 import threading
 import time
 import types
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -51,11 +53,18 @@ ENV_SWITCH = "EBUS_PLANT_COMPILED"
 COMPILE_NOTE_S = 3.0  # a first call this long compiles (a cache load takes about 1 s)
 
 
+#: Cycles a process must simulate for the compiled plant to pay for loading it (about 1.3 s
+#: against 0.7 ms saved a cycle, docs/SPEED.md): `one_run_prefers_compiled`'s threshold.
+BREAK_EVEN_CYCLES = 1800
+_preferred: bool | None = None  # set by `preferred` (a command's choice); None: use it
+
+
 def available() -> bool:
-    """True when the compiled cycle can be used (numba importable, not switched off by
-    ``EBUS_PLANT_COMPILED=0``)."""
+    """True when the compiled cycle is to be used: numba importable and not switched off
+    (``EBUS_PLANT_COMPILED=0``; ``=1`` forces it on; unset, a command's `preferred` choice)."""
     global numba
-    if os.environ.get(ENV_SWITCH, "1") == "0":
+    switch = os.environ.get(ENV_SWITCH)
+    if switch == "0" or (switch is None and _preferred is False):
         return False
     if numba is None:
         try:
@@ -615,6 +624,29 @@ def _make_cycle(source_hash: str) -> Any:
 
 
 _CYCLE: Any = None
+
+
+def loaded() -> bool:
+    """Whether this process has compiled or loaded the cycle already (its cost is paid)."""
+    return _CYCLE is not None and bool(_CYCLE.overloads)
+
+
+def one_run_prefers_compiled(duration_s: float) -> bool:
+    """For a process that runs one stop of at most ``duration_s``: whether the compiled plant
+    pays for loading it (or is loaded already). The results are the same either way."""
+    return loaded() or duration_s / 0.01 >= BREAK_EVEN_CYCLES
+
+
+@contextlib.contextmanager
+def preferred(use: bool) -> Iterator[None]:
+    """Within the block, PlantSimulators use the compiled plant only if ``use`` (unless
+    ``EBUS_PLANT_COMPILED`` says otherwise); restored after."""
+    global _preferred
+    before, _preferred = _preferred, use
+    try:
+        yield
+    finally:
+        _preferred = before
 
 
 def compiled_cycle() -> Any:

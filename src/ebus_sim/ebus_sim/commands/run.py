@@ -7,6 +7,7 @@ import datetime as dt
 import sys
 from pathlib import Path
 
+from ebus_plant import compiled
 from ebus_sim.config.parameters import parse_overrides
 from ebus_sim.config.scenario import STRATEGIES
 from ebus_sim.engines.runner import RunOutcome, run_scenario
@@ -79,23 +80,40 @@ def summary(o: RunOutcome) -> str:
     return "\n".join(lines)
 
 
+def _compiled_pays(args: argparse.Namespace) -> bool:
+    """Whether this one run uses the plant's compiled cycle (the results are the same): not
+    for a lockstep run in this process too short to pay for loading it (ebus_plant.compiled,
+    docs/SPEED.md); always with one process per node (the plant's process loads it while the
+    others start) and in realtime (less work a cycle keeps the deadlines)."""
+    if args.processes or args.mode != "lockstep":
+        return True
+    from ebus_sim.config.scenario import ScenarioError, load
+
+    try:
+        scenario, _ = load(args.scenario)
+    except ScenarioError:
+        return True  # run_scenario says what is wrong with it
+    return compiled.one_run_prefers_compiled(scenario.duration_s)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.engine == "batch" and args.progress:
         raise ValueError("--progress: the batch engine shows no progress; use --engine graph")
     live = live_options(args)
     if live is not None and args.engine == "batch":
         raise ValueError("--live: the batch engine runs no graph to watch; use --engine graph")
-    outcome = run_scenario(
-        args.scenario,
-        args.strategy,
-        args.out,
-        args.mode,
-        args.processes,
-        args.engine,
-        progress=sys.stderr.isatty() or args.progress,
-        overrides=parse_overrides(args.param) or None,
-        live=live,
-    )
+    with compiled.preferred(_compiled_pays(args)):
+        outcome = run_scenario(
+            args.scenario,
+            args.strategy,
+            args.out,
+            args.mode,
+            args.processes,
+            args.engine,
+            progress=sys.stderr.isatty() or args.progress,
+            overrides=parse_overrides(args.param) or None,
+            live=live,
+        )
     if args.metrics:
         from ebus_sim.analysis.metrics import write_metrics_json
 
