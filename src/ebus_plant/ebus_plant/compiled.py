@@ -90,13 +90,20 @@ SOURCE_HASH = _source_hash()
 # --- the formula functions, compiled from their own code -----------------------------------
 
 
+def valves_valid(valve_cmd: Any) -> bool:
+    """Every valve command +1, 0 or -1 (``pneumatics.check_valve_cmd``'s test, compiled)."""
+    for c in valve_cmd:  # noqa: SIM110 (a loop: numba compiles no generator inside all())
+        if c != 1 and c != 0 and c != -1:
+            return False
+    return True
+
+
 def _check_valve_cmd_compiled(valve_cmd: Any) -> None:
     """``pneumatics.check_valve_cmd`` in compiled code (``brake_circuit`` calls it): the same
     check, a constant message; the cycle checks its commands before, so that the caller raises
     the reference's message (``CompiledCycle._raise``)."""
-    for c in valve_cmd:
-        if c != 1 and c != 0 and c != -1:
-            raise ValueError("valve_cmd: a valve state must be +1 inflate, 0 hold, -1 exhaust")
+    if not valves_valid(valve_cmd):
+        raise ValueError("valve_cmd: a valve state must be +1 inflate, 0 hold, -1 exhaust")
 
 
 _SUBSTITUTES = {pneumatics.check_valve_cmd: _check_valve_cmd_compiled}
@@ -194,7 +201,8 @@ if FIXED_SIZE != 77 or OFFSETS["air_used_kg"] != (76, 0) or OFFSETS["motor_speed
 
 def _delays(pk: Any, dt_s: float) -> tuple[int, int]:
     """(line, hose) delays in steps, as ``step`` rounds them."""
-    return int(pk.line_dead_time_s / dt_s + 0.5), int(pk.modulator_line_delay_s / dt_s + 0.5)
+    delay = pneumatics.delay_steps
+    return delay(pk.line_dead_time_s, dt_s), delay(pk.modulator_line_delay_s, dt_s)
 
 
 def flatten(s: PlantState, n_line: int, n_hose: int) -> np.ndarray:
@@ -303,6 +311,7 @@ def _build_cycle() -> Any:
     for f in _FORMULAS:
         setattr(F, f.__name__, _compiled(f))
     F.surface_coeffs = numba.njit(surface_coeffs)
+    F.valves_valid = _compiled(valves_valid)
     return numba.njit(cache=True)(_make_cycle(SOURCE_HASH))
 
 
@@ -449,10 +458,7 @@ def _make_cycle(source_hash: str) -> Any:
             ):
                 code = NON_FINITE
             else:
-                code = OK
-                for a in acting:
-                    if a != 1 and a != 0 and a != -1:
-                        code = BAD_VALVE
+                code = OK if F.valves_valid(acting) else BAD_VALVE
             if code != OK:
                 err[0] = k
                 err[1] = a0

@@ -75,6 +75,7 @@ from .pneumatics import (
     PneumaticConsts,
     brake_circuit,
     check_valve_cmd,
+    delay_steps,
     foot_valve_pressure_pa,
     line_dead_time,
     modulator_valves,
@@ -446,7 +447,7 @@ def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float)
 
     # --- modulator valves: the commands through the hose's delay, then the solenoids
     check_valve_cmd(u.valve_cmd)
-    n_hose = int(pk.modulator_line_delay_s / dt + 0.5)
+    n_hose = delay_steps(pk.modulator_line_delay_s, dt)
     cmd, hose = transport_delay(s.valve_cmd_line, s.valve_state, u.valve_cmd, n_hose)
     vstate, pending = modulator_valves(s.valve_state, cmd, s.solenoid_pending_s, dt, pk)
 

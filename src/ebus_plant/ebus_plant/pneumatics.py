@@ -130,6 +130,11 @@ def foot_valve_pressure_pa(pedal: float, reservoir_pa: float, k: PneumaticConsts
     return demand if demand < reservoir_pa else reservoir_pa
 
 
+def delay_steps(delay_s: float, dt_s: float) -> int:
+    """A dead time in whole steps of ``dt_s`` (rounded to the nearest)."""
+    return int(delay_s / dt_s + 0.5)
+
+
 def transport_delay(buffer: tuple, fill: tuple, value: tuple, n_delay: int) -> tuple[tuple, tuple]:
     """(value ``n_delay`` steps ago, new buffer): a dead time of whole steps for a value that
     is a tuple of w numbers (w = len(value)).
@@ -158,7 +163,7 @@ def line_dead_time(
     ``line_pa`` holds the past round(dead time / dt_s) foot-valve pressures, oldest first; it is
     rebuilt from ``last_foot_valve_pa`` when its length does not fit dt_s (first step, new dt).
     """
-    n_delay = int(k.line_dead_time_s / dt_s + 0.5)
+    n_delay = delay_steps(k.line_dead_time_s, dt_s)
     out, line = transport_delay(line_pa, (last_foot_valve_pa,), (foot_valve_pa,), n_delay)
     return out[0], line
 

@@ -131,17 +131,15 @@ class PlantSimulator:
         valves = tuple(int(v) for v in valve_cmd)
         torque = float(motor_torque_cmd_nm)
         if self._compiled is not None:
-            self.state = self._compiled.advance(s, valves, torque, self.t_s, STEPS_PER_CYCLE)
-            self.cycle += 1
-            self._track_end()
-            return
-        t0, dt, p, road, command = self.t_s, self.dt_s, self.params, self.road, self.driver.command
-        faults = self.modulator_faults
-        for k in range(STEPS_PER_CYCLE):
-            t = t0 + k * dt
-            cmd = command(t, s, p)
-            acting = faulty_valves(valves, faults, t) if faults else valves
-            s = step(s, PlantInputs(acting, torque, cmd.pedal, cmd.steer_rad), p, road, dt)
+            s = self._compiled.advance(s, valves, torque, self.t_s, STEPS_PER_CYCLE)
+        else:
+            t0, dt, p, road = self.t_s, self.dt_s, self.params, self.road
+            command, faults = self.driver.command, self.modulator_faults
+            for k in range(STEPS_PER_CYCLE):
+                t = t0 + k * dt
+                cmd = command(t, s, p)
+                acting = faulty_valves(valves, faults, t) if faults else valves
+                s = step(s, PlantInputs(acting, torque, cmd.pedal, cmd.steer_rad), p, road, dt)
         self.state = s
         self.cycle += 1
         self._track_end()
