@@ -505,10 +505,13 @@ def test_latest_bcu_status_at_each_sample_and_the_warning_lamp():
 @pytest.mark.parametrize("strategy", STRATEGIES)
 def test_a_normal_regen_stop_is_no_abs_activity(strategy):
     """30 % pedal on dry asphalt: regen blending hands over to the pneumatic brake near 9 km/h
-    (the applied torque dips by a quarter), but no wheel slips towards its peak."""
+    (the applied torque dips by a quarter), but no wheel slips towards its peak, and the BCU
+    does not enter ABS either (below 6 m/s the wheel-speed noise alone once met its
+    deceleration criterion: `ebus_bcu.strategies.base.decel_entry_slip`)."""
     scenario, _ = load("normal_regen_stop_50_laden")
     m = run_batch(scenario, strategy).metrics
     assert m["abs_active_s"] == 0.0
+    assert m["bcu_abs_active_s"] == 0.0, m["bcu_abs_active_s_per_wheel"]
     assert m["deep_slip_s"] == 0.0 and m["slip_rms"] is None
 
 

@@ -65,6 +65,7 @@ bcu:
     abs_entry_slip: 0.1                     # assumed: just below lambda*
     abs_entry_decel_margin_mps2: 4.0        # assumed: wheel decelerates 0.4 g faster than the bus
     abs_entry_min_slip: 0.05                # assumed: with the decel criterion
+    abs_entry_min_deficit_mps: 0.3          # assumed: 6 sigma of a wheel's ground-speed noise (plant sensor.wheel_speed_noise_rad_s 0.1 x 0.48 m); with 0.05 slip alone, noise entered ABS below 6 m/s in a normal stop
     abs_exit_s: 0.3                         # assumed: driver demand below the ABS torque for 300 ms
     abs_min_speed_mps: 2.5                  # assumed: ABS off below 9 km/h (UN R13 checks lock above 15 km/h; slip is ill-conditioned near standstill)
     # --- rule-based pneumatic ABS (friction_only)

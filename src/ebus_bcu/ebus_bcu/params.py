@@ -181,6 +181,9 @@ class BcuParams(E2EReceiveParams):
         "wheel decel beyond the body decel that starts ABS", 0.1, 100.0
     )
     abs_entry_min_slip: float = _p("slip needed with the decel criterion", 0.0, 0.9, unit="1")
+    abs_entry_min_deficit_mps: float = _p(
+        "speed deficit (reference less wheel) needed with the decel criterion", 0.0, 5.0
+    )
     abs_exit_s: float = _p(
         "time the driver demand must stay below the ABS torque to leave ABS", 0.0, 10.0
     )

@@ -121,6 +121,17 @@ def clip(x: float, lo: float, hi: float) -> float:
     return min(hi, max(lo, x))
 
 
+def decel_entry_slip(v_ref_mps: float, p: BcuParams) -> float:
+    """Slip a wheel needs for the deceleration criterion of ABS entry (phase-plane and
+    rule-based): ``abs_entry_min_slip``, and at least ``abs_entry_min_deficit_mps`` of speed
+    below the reference. The wheel-speed noise is a speed, so its slip grows as 1 / v: at
+    3 m/s the sensors' noise alone reached 0.06 slip, and the differentiated speed's noise the
+    decel margin, so a normal stop entered ABS below 6 m/s without the speed floor."""
+    return max(
+        p.abs_entry_min_slip, p.abs_entry_min_deficit_mps / max(v_ref_mps, p.slip_speed_eps_mps)
+    )
+
+
 def mean_t_dyna_nm(wheels: Sequence[int], est: Estimate) -> float:
     """The common part of ``wheels``' T_dyna: what the motor can give all of them alike."""
     return sum(est.t_dyna_nm[i] for i in wheels) / len(wheels)

@@ -1,7 +1,8 @@
 """ABS entry, exit and the steady-torque filter of the phase-plane strategies, per wheel.
 
 A wheel enters ABS on a slip above ``abs_entry_slip`` or a deceleration beyond the body's by
-``abs_entry_decel_margin_mps2`` (with at least ``abs_entry_min_slip``), and leaves it once the
+``abs_entry_decel_margin_mps2`` (with at least ``abs_entry_min_slip`` and
+``abs_entry_min_deficit_mps`` of speed: `decel_entry_slip`), and leaves it once the
 driver's demand has stayed below its ABS torque for ``abs_exit_s``. In ABS its pneumatic target
 is the low-passed T_steady (``steady_torque_tau_s``) plus an optional learnt bias (held while
 the target is outside the brakes' range, `bias_saturated`) plus T_dyna (phase_plane.py);
@@ -13,7 +14,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import lowpass
+from ebus_bcu.strategies.base import decel_entry_slip, lowpass
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
@@ -33,9 +34,10 @@ def phase_plane_wheels(
     tsf, bias = list(memory.t_steady_filt_nm), list(memory.dyna_bias_nm)
     slip, acc, ax = est.slip, est.wheel_accel_mps2, est.accel_x_mps2
     t_st, t_dy, demand = est.t_steady_nm, est.t_dyna_nm, est.demand_nm
+    decel_slip = decel_entry_slip(est.v_ref_mps, p)
     for i in wheels:
         entry = slip[i] > p.abs_entry_slip or (
-            acc[i] < ax - p.abs_entry_decel_margin_mps2 and slip[i] > p.abs_entry_min_slip
+            acc[i] < ax - p.abs_entry_decel_margin_mps2 and slip[i] > decel_slip
         )
         if not est.abs_allowed or est.axle_dead[i]:
             active[i], exit_s[i] = False, 0.0

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import PRESSURE_REACHED_PA
+from ebus_bcu.strategies.base import PRESSURE_REACHED_PA, decel_entry_slip
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 
 if TYPE_CHECKING:
@@ -34,12 +34,14 @@ def rule_based_abs(
     supply_pa: float,
     enabled: bool,
     p: BcuParams,
+    decel_slip: float | None = None,
 ) -> tuple[int, float, int | None]:
     """One cycle of the conventional pneumatic ABS of one wheel.
 
     Returns (phase, timer, valve command or None = no ABS: follow the normal pressure target).
     The -a threshold is relative to the body: the wheel decelerates by more than
-    ``rb_decel_margin_mps2`` beyond the vehicle.
+    ``rb_decel_margin_mps2`` beyond the vehicle, with a slip above ``decel_slip`` (the caller's
+    `ebus_bcu.strategies.base.decel_entry_slip`; None: ``abs_entry_min_slip``).
     """
     dt = p.cycle_s
     if not enabled:
@@ -50,7 +52,7 @@ def rule_based_abs(
     if phase == RB_NORMAL:
         if deep:
             return RB_RELEASE, 0.0, VALVE_EXHAUST
-        if minus_a and slip > p.abs_entry_min_slip:
+        if minus_a and slip > (p.abs_entry_min_slip if decel_slip is None else decel_slip):
             return RB_HOLD, 0.0, VALVE_HOLD
         return RB_NORMAL, 0.0, None
     if phase == RB_HOLD:
@@ -92,6 +94,7 @@ def rule_based_wheels(
     """`rule_based_abs` on each of ``wheels``: their phase, timer and ABS flag in the returned
     memory, their valve commands (None = no ABS) written into ``valve_override``."""
     phase, timer, active = list(memory.rb_phase), list(memory.rb_timer_s), list(memory.abs_active)
+    decel_slip = decel_entry_slip(est.v_ref_mps, p)
     for i in wheels:
         phase[i], timer[i], valve_override[i] = rule_based_abs(
             phase[i],
@@ -103,6 +106,7 @@ def rule_based_wheels(
             est.foot_valve_pressure_pa,
             est.abs_allowed and not est.axle_dead[i],
             p,
+            decel_slip,
         )
         active[i] = phase[i] != RB_NORMAL
     return replace(memory, rb_phase=tuple(phase), rb_timer_s=tuple(timer), abs_active=tuple(active))
