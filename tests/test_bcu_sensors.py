@@ -283,3 +283,35 @@ def test_healthy_sensors_never_flagged_on_any_surface() -> None:
             p = load_bcu_params(overrides={"strategy": strategy})
             tr = simulate_stop(p, BusConfig(surface=surface), 50 / 3.6)
             assert all(o.fault_sensor_mask == 0 for o in tr.outputs), (surface, strategy)
+
+
+def _rear_pair_cycles(rear: tuple[float, float], cycles: int = 10) -> list[int]:
+    """Sensor masks of ``cycles`` BCU cycles at 8 m/s, 3 m/s^2, the front wheels rolling and
+    the rear ones at ``rear`` x the bus speed (after 20 healthy cycles)."""
+    s, v, t = initial_state(P), 8.0, 0.0
+    for _ in range(20):
+        s, o = step(s, inputs(t, (0.97 * v / R,) * 4, v), P)
+        t, v = t + P.cycle_s, v - 3.0 * P.cycle_s
+    masks = []
+    for _ in range(cycles):
+        w = (0.97 * v / R, 0.97 * v / R, rear[0] * v / R, rear[1] * v / R)
+        s, o = step(s, inputs(t, w, v), P)
+        masks.append(o.fault_sensor_mask)
+        t, v = t + P.cycle_s, v - 3.0 * P.cycle_s
+    return masks
+
+
+def test_a_rear_wheel_outrunning_its_locked_partner_is_the_differential() -> None:
+    """The motor drives the rear axle through an open differential: when one rear wheel locks,
+    the other turns at up to twice the carrier's speed (regen_only's motor on wet asphalt: 9.1
+    against the bus's 4.6 m/s). That is no sensor fault: its overspeed counts only when the
+    axle's mean outruns the bus too."""
+    assert _rear_pair_cycles((0.05, 1.9)) == [0] * 10
+    assert _rear_pair_cycles((1.9, 0.05)) == [0] * 10
+
+
+def test_a_rear_sensor_jumping_with_its_partner_rolling_is_still_excluded() -> None:
+    """A rear reading 2.6 x the bus's with the partner rolling: the axle's mean (1.8 x) outruns
+    the bus too, so the sensor is excluded as before, after sensor_overspeed_cycles."""
+    masks = _rear_pair_cycles((0.97, 2.6))
+    assert masks.index(8) + 1 == P.sensor_overspeed_cycles and masks[-1] == 8

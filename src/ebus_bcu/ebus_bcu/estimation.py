@@ -214,11 +214,16 @@ def check_sensor(
     v_ref_mps: float,
     chamber_pressure_pa: float,
     p: BcuParams,
+    axle_mean_mps: float | None = None,
 ) -> SensorHealth:
     """Update one sensor's plausibility; exclusion is latched (until the BCU restarts).
 
     Implausible: (a) faster than the reference by more than ``sensor_overspeed_margin_mps`` + 10 %
-    for ``sensor_overspeed_cycles`` (a braked wheel cannot outrun the bus; jumps and spikes);
+    for ``sensor_overspeed_cycles`` (a braked wheel cannot outrun the bus; jumps and spikes).
+    On the motor's axle ``axle_mean_mps`` is the mean ground speed of its two wheels (None
+    elsewhere, or with the partner's sensor excluded): through the open differential one wheel
+    turns faster by what the other loses (up to twice the carrier's speed, its partner locked),
+    so there the overspeed counts only when the axle's mean outruns the bus as well;
     (b) a non-zero reading frozen for ``sensor_stuck_cycles`` while the reference changed by
     ``sensor_stuck_ref_change_mps``; (c) standing for ``sensor_zero_max_s`` with its brake released
     while the bus moves (a released wheel spins up within a few tens of ms).
@@ -228,7 +233,10 @@ def check_sensor(
     if not math.isfinite(omega_rad_s):
         return SensorHealth(excluded=True)
     checking = v_ref_mps > p.sensor_check_min_speed_mps
-    over = checking and ground_speed_mps > 1.1 * v_ref_mps + p.sensor_overspeed_margin_mps
+    limit = 1.1 * v_ref_mps + p.sensor_overspeed_margin_mps
+    over = checking and ground_speed_mps > limit
+    if over and axle_mean_mps is not None:
+        over = axle_mean_mps > limit  # the differential, not the sensor, when the mean is plausible
     overspeed = h.overspeed_cycles + 1 if over else 0
     if (
         abs(omega_rad_s - omega_prev_rad_s) < 1e-9

@@ -153,6 +153,7 @@ def estimate(
             v_ref,
             inp.chamber_pressure_pa[i],
             p,
+            motor_axle_mean_mps(i, ground, usable),
         )
         for i in range(N_WHEELS)
     )
@@ -187,6 +188,16 @@ def estimate(
         excluded_s=tuple(h.excluded_s for h in sensors),
     )
     return new_state, out
+
+
+def motor_axle_mean_mps(
+    i: int, ground_mps: Sequence[float], usable: Sequence[bool]
+) -> float | None:
+    """Mean ground speed of wheel i's axle when it is the motor's (rear, open differential)
+    and the partner's sensor is usable, else None (`ebus_bcu.estimation.check_sensor`)."""
+    if i not in REAR or not usable[est.AXLE_PARTNER[i]]:
+        return None
+    return (ground_mps[REAR[0]] + ground_mps[REAR[1]]) / 2.0
 
 
 def pneumatic_now_nm(inp: BcuInputs, p: BcuParams) -> F4:
