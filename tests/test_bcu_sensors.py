@@ -315,3 +315,19 @@ def test_a_rear_sensor_jumping_with_its_partner_rolling_is_still_excluded() -> N
     the bus too, so the sensor is excluded as before, after sensor_overspeed_cycles."""
     masks = _rear_pair_cycles((0.97, 2.6))
     assert masks.index(8) + 1 == P.sensor_overspeed_cycles and masks[-1] == 8
+
+
+@pytest.mark.parametrize("strategy", ["regen_only", "proposed_plus"])
+def test_no_healthy_sensor_is_excluded_where_the_differential_spun_a_wheel_up(strategy) -> None:
+    """The whole bus (batch engine): regen_only on wet asphalt locked a rear wheel by the motor,
+    proposed_plus on split mu did; the other rear wheel's sensor was excluded, the lamp lit
+    after the self-check."""
+    from ebus_sim.config.scenario import load
+    from ebus_sim.engines.batch import run_batch
+
+    name = "wet_asphalt_50_laden" if strategy == "regen_only" else "split_mu_50_laden"
+    scenario, _ = load(name)
+    res = run_batch(scenario, strategy)
+    assert res.diagnostics["bcu"]["fault_sensor_mask"] == 0
+    lit = res.metrics["bcu_abs_warning_s"]
+    assert lit == pytest.approx(P.warning_sensor_check_s, abs=2 * P.cycle_s)  # the self-check only
