@@ -331,3 +331,19 @@ def test_no_healthy_sensor_is_excluded_where_the_differential_spun_a_wheel_up(st
     assert res.diagnostics["bcu"]["fault_sensor_mask"] == 0
     lit = res.metrics["bcu_abs_warning_s"]
     assert lit == pytest.approx(P.warning_sensor_check_s, abs=2 * P.cycle_s)  # the self-check only
+
+
+def test_a_locked_wheel_in_a_yawing_bus_is_not_a_frozen_sensor() -> None:
+    """A locked wheel reads 0 every cycle; the yaw correction gives it 0.36 m/s of ground speed
+    at 0.35 rad/s (no_abs on split mu). The stuck check wants a frozen non-zero *reading*, so it
+    does not fire; a reading frozen at 2 m/s does, whatever the yaw."""
+
+    def cycles(omega_rad_s: float, ground_mps: float) -> est.SensorHealth:
+        h, v = est.SensorHealth(), 8.0
+        for _ in range(3 * P.sensor_stuck_cycles):
+            h = est.check_sensor(h, omega_rad_s, omega_rad_s, ground_mps, v, 8e5, P)
+            v -= 0.05  # the reference moves on: 0.25 m/s per sensor_stuck_cycles
+        return h
+
+    assert not cycles(0.0, 0.36).excluded
+    assert cycles(2.0 / R, 2.0 - 0.36).excluded

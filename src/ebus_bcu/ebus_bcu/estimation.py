@@ -238,17 +238,18 @@ def check_sensor(
     if over and axle_mean_mps is not None:
         over = axle_mean_mps > limit  # the differential, not the sensor, when the mean is plausible
     overspeed = h.overspeed_cycles + 1 if over else 0
-    if (
-        abs(omega_rad_s - omega_prev_rad_s) < 1e-9
-        and abs(ground_speed_mps) > p.sensor_zero_speed_mps
-    ):
+    # "non-zero" and "standing" are the sensor's own reading, not the ground speed: the yaw
+    # correction gives a locked wheel 0.36 m/s of ground speed at 0.35 rad/s of yaw rate
+    # (no_abs on split mu), and its reading, 0 every cycle, looked like a frozen non-zero one
+    reading_mps = abs(omega_rad_s) * p.wheel_radius_m
+    if abs(omega_rad_s - omega_prev_rad_s) < 1e-9 and reading_mps > p.sensor_zero_speed_mps:
         frozen = h.frozen_cycles + 1
         frozen_ref = h.frozen_ref_mps if h.frozen_cycles > 0 else v_ref_mps
     else:
         frozen, frozen_ref = 0, v_ref_mps
     standing = (
         checking
-        and abs(ground_speed_mps) <= p.sensor_zero_speed_mps
+        and reading_mps <= p.sensor_zero_speed_mps
         and chamber_pressure_pa <= p.sensor_zero_release_pa
     )
     zero_s = h.zero_s + p.cycle_s if standing else 0.0
