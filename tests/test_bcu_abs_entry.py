@@ -61,7 +61,3 @@ def test_rule_based_entry_uses_the_same_floor() -> None:
     assert phase(3.0, 0.06) == RB_NORMAL  # noise at low speed: no hold
     assert phase(12.0, 0.06) == RB_HOLD  # at speed: -a with slip holds pressure, as before
     assert phase(3.0, 0.25) == RB_RELEASE  # deep slip releases at any speed
-    # without a floor from the caller, abs_entry_min_slip alone (the old rule)
-    e = _wheel_decelerating(3.0, 0.06)
-    old = (0.0, 0.06, e.wheel_accel_mps2[0], e.accel_x_mps2, 2e5, 2e5, True, P)
-    assert rule_based_abs(RB_NORMAL, *old)[0] == RB_HOLD

@@ -34,14 +34,14 @@ def rule_based_abs(
     supply_pa: float,
     enabled: bool,
     p: BcuParams,
-    decel_slip: float | None = None,
+    decel_slip: float,
 ) -> tuple[int, float, int | None]:
     """One cycle of the conventional pneumatic ABS of one wheel.
 
     Returns (phase, timer, valve command or None = no ABS: follow the normal pressure target).
     The -a threshold is relative to the body: the wheel decelerates by more than
     ``rb_decel_margin_mps2`` beyond the vehicle, with a slip above ``decel_slip`` (the caller's
-    `ebus_bcu.strategies.base.decel_entry_slip`; None: ``abs_entry_min_slip``).
+    `ebus_bcu.strategies.base.decel_entry_slip`).
     """
     dt = p.cycle_s
     if not enabled:
@@ -52,7 +52,7 @@ def rule_based_abs(
     if phase == RB_NORMAL:
         if deep:
             return RB_RELEASE, 0.0, VALVE_EXHAUST
-        if minus_a and slip > (p.abs_entry_min_slip if decel_slip is None else decel_slip):
+        if minus_a and slip > decel_slip:
             return RB_HOLD, 0.0, VALVE_HOLD
         return RB_NORMAL, 0.0, None
     if phase == RB_HOLD:
