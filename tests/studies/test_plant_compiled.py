@@ -1,7 +1,7 @@
-"""The compiled plant cycle (ebus_plant.compiled) against the reference, plant.step in Python.
+"""The plant's cycle compiled (ebus_plant.compiled) against the same cycle interpreted.
 
-Exact equality, not a tolerance: the compiled cycle runs the very formula functions of the plant
-(compiled from their own code) in the same order, so every float must come out bit for bit the
+The cycle is written once (ebus_plant.cycle); compiled, it runs those very functions (compiled
+from their own code). Exact equality, not a tolerance: every float must come out bit for bit the
 same. Checked on every shipped scenario (every road kind, the lane-keeping driver, the modulator
 and sensor faults), the state after every cycle, driven by commands that exercise every valve
 state and the motor both ways; then whole batch runs; then bad inputs, which must raise what
@@ -15,7 +15,7 @@ import random
 import numpy as np
 import pytest
 
-from ebus_plant import compiled
+from ebus_plant import compiled, cycle
 from ebus_plant.plant import PlantState
 from ebus_plant.scenario_wiring import plant_from_parameters
 from ebus_plant.simulator import PlantSimulator
@@ -27,13 +27,13 @@ CYCLES = 150  # 1.5 s of each scenario: the pedal's rise, the first ABS cycles
 
 
 def simulators(monkeypatch, scenario, overrides=None) -> tuple[PlantSimulator, PlantSimulator]:
-    """(reference, compiled) plants of the same run, as the batch engine builds them."""
+    """(interpreted, compiled) plants of the same run, as the batch engine builds them."""
     values = node_parameters(scenario, "proposed", "lockstep", overrides)["plant"]
     monkeypatch.setenv(compiled.ENV_SWITCH, "0")
     ref = plant_from_parameters(values).sim
     monkeypatch.setenv(compiled.ENV_SWITCH, "1")
     fast = plant_from_parameters(values).sim
-    assert ref._compiled is None and fast._compiled is not None
+    assert not ref.compiled and fast.compiled
     return ref, fast
 
 
@@ -50,7 +50,7 @@ def commands(n: int, seed: int) -> list[tuple[tuple[int, ...], float]]:
 
 
 @pytest.mark.parametrize("name", shipped_scenarios())
-def test_every_cycle_of_every_scenario_equals_the_reference(monkeypatch, name) -> None:
+def test_every_cycle_of_every_scenario_equals_interpreted(monkeypatch, name) -> None:
     scenario, _ = load(name)
     ref, fast = simulators(monkeypatch, scenario)
     for k, (valves, torque) in enumerate(commands(CYCLES, seed=len(name))):
@@ -65,7 +65,7 @@ def test_every_cycle_of_every_scenario_equals_the_reference(monkeypatch, name) -
     assert all(type(v) is int for v in fast.state.valve_state + fast.state.valve_cmd_line)
 
 
-def test_a_supply_cut_mid_run_equals_the_reference(monkeypatch) -> None:
+def test_a_supply_cut_mid_run_equals_interpreted(monkeypatch) -> None:
     """A supply_cut fault changes the plant's parameters mid-run (the compressor's flow to 0):
     both paths take it at the same cycle, and from it the reservoir never rises."""
     from ebus_sim.config.scenario import parse
@@ -100,7 +100,7 @@ def test_a_supply_cut_mid_run_equals_the_reference(monkeypatch) -> None:
         ("transition_high_low_50_laden", "friction_only"),
     ],
 )
-def test_a_whole_batch_run_equals_the_reference(monkeypatch, name, strategy) -> None:
+def test_a_whole_batch_run_equals_interpreted(monkeypatch, name, strategy) -> None:
     scenario, _ = load(name)
     runs = {}
     for switch in ("0", "1"):
@@ -122,8 +122,9 @@ def test_flat_state_round_trip(monkeypatch) -> None:
     for valves, torque in commands(30, seed=1):
         ref.advance_cycle(valves, torque)
     s = ref.state
-    cc = compiled.CompiledCycle(ref.params, ref.road, ref.driver, (), ref.dt_s)
-    back = compiled.unflatten(compiled.flatten(s, cc.n_line, cc.n_hose), cc.n_line)
+    n_line, n_hose = len(s.line_pressure_pa), len(s.valve_cmd_line) // 4
+    assert n_line > 0 and n_hose > 0
+    back = cycle.unflatten(cycle.flatten(s, n_line, n_hose), n_line)
     assert isinstance(back, PlantState) and back == s
     assert [type(v) for v in back] == [type(v) for v in s]
 
@@ -136,7 +137,7 @@ def test_flat_state_round_trip(monkeypatch) -> None:
         ((1, 1, 1, 1), float("inf"), "non-finite plant input"),
     ],
 )
-def test_a_bad_input_raises_what_the_reference_raises(monkeypatch, valves, torque, match) -> None:
+def test_a_bad_input_raises_what_interpreted_raises(monkeypatch, valves, torque, match) -> None:
     scenario, _ = load("wet_asphalt_50_laden")
     ref, fast = simulators(monkeypatch, scenario)
     for v, t in commands(20, seed=2):
@@ -154,7 +155,7 @@ def test_a_bad_input_raises_what_the_reference_raises(monkeypatch, valves, torqu
     assert fast.state == ref.state
 
 
-def test_switched_off_runs_the_reference(monkeypatch) -> None:
+def test_switched_off_runs_interpreted(monkeypatch) -> None:
     scenario, _ = load("wet_asphalt_50_laden")
     ref, _ = simulators(monkeypatch, scenario)  # leaves the switch on
     monkeypatch.setenv(compiled.ENV_SWITCH, "0")
@@ -164,24 +165,24 @@ def test_switched_off_runs_the_reference(monkeypatch) -> None:
         {"road": {"surface": "wet_asphalt"}, "duration_s": 5, "initial_speed_kmh": 50},
         0.6,
     )
-    assert sim._compiled is None
+    assert not sim.compiled
     sim.advance_cycle((1, 1, 1, 1), 0.0)
     assert sim.state.t_s == pytest.approx(0.01)
 
 
-def test_a_command_can_prefer_the_reference_and_the_switch_wins(monkeypatch) -> None:
+def test_a_command_can_prefer_interpreted_and_the_switch_wins(monkeypatch) -> None:
     scenario, _ = load("wet_asphalt_50_laden")
     values = node_parameters(scenario, "proposed", "lockstep")["plant"]
     monkeypatch.delenv(compiled.ENV_SWITCH, raising=False)
     with compiled.preferred(False):
-        assert plant_from_parameters(values).sim._compiled is None
+        assert not plant_from_parameters(values).sim.compiled
         monkeypatch.setenv(compiled.ENV_SWITCH, "1")  # the variable says otherwise: it wins
-        assert plant_from_parameters(values).sim._compiled is not None
+        assert plant_from_parameters(values).sim.compiled
         monkeypatch.delenv(compiled.ENV_SWITCH)
-    assert plant_from_parameters(values).sim._compiled is not None  # restored after the block
+    assert plant_from_parameters(values).sim.compiled  # restored after the block
 
 
-def test_one_short_run_prefers_the_reference_unless_it_is_loaded(monkeypatch) -> None:
+def test_one_short_run_prefers_interpreted_unless_it_is_loaded(monkeypatch) -> None:
     from ebus_sim.cli import build_parser
     from ebus_sim.commands.run import _compiled_pays
 
@@ -195,3 +196,15 @@ def test_one_short_run_prefers_the_reference_unless_it_is_loaded(monkeypatch) ->
     assert _compiled_pays(run(["run", "ice_50_laden"]))  # 36 s
     assert _compiled_pays(run(["run", "wet_asphalt_50_laden", "--processes"]))
     assert _compiled_pays(run(["run", "wet_asphalt_50_laden", "--mode", "realtime"]))
+
+
+def test_the_cache_key_covers_every_compiled_source() -> None:
+    """numba keys its on-disk cache by the entry's code and closure, not by its callees': the
+    entry's closure is the hash of every source a compiled function comes from, so a change in
+    any of them recompiles, and a stale cache is never loaded."""
+    entry = compiled.compiled_cycle()
+    assert entry.py_func.__closure__[0].cell_contents == compiled.SOURCE_HASH
+    hashed = {m.__name__ for m in compiled.hashed_modules()}
+    sources = {f.__module__ for f in compiled._COMPILED}
+    assert "ebus_plant.cycle" in sources and "ebus_plant.tyre" in sources
+    assert sources <= hashed, sources - hashed

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from ebus_plant import battery, body, driveline, motor, pneumatics, tyre
+from ebus_plant import battery, body, cycle, driveline, motor, pneumatics, tyre
 from ebus_plant.params import PlantParams, default_params_path, load_plant_params
 from ebus_plant.plant import plant_consts
 from ebus_plant.road import SURFACES, surface
@@ -132,16 +132,25 @@ def test_reservoir_compressor_hysteresis(p: PlantParams) -> None:
     assert not on and res3 == cut_out  # stops at cut-out
 
 
-def test_line_dead_time_delays_by_whole_steps(p: PlantParams) -> None:
+def test_the_delay_lines_delay_by_whole_steps(p: PlantParams) -> None:
+    """The foot-valve line's dead time and the hose's delay (cycle.delay_lines, the shift
+    registers at the end of the cycle's state): what goes in comes out n steps later."""
     k = plant_consts(p).pneumatic
-    n = int(k.line_dead_time_s / DT + 0.5)
-    line: tuple[float, ...] = ()
-    out = []
-    for i in range(3 * n):
-        supply, line = pneumatics.line_dead_time(line, 0.0, float(i), DT, k)
-        out.append(supply)
-    assert out[n:] == [float(i) for i in range(2 * n)]
-    assert out[:n] == [0.0] * n
+    n_line = pneumatics.delay_steps(k.line_dead_time_s, DT)
+    n_hose = pneumatics.delay_steps(k.modulator_line_delay_s, DT)
+    assert n_line > 1 and n_hose > 1
+    y = [0.0] * cycle.FIXED_SIZE + [-1.0] * n_line + [1] * (4 * n_hose)
+    supplies, commands = [], []
+    valves = [(i % 3 - 1, 1, 0, -1) for i in range(3 * n_line)]
+    for i, v in enumerate(valves):
+        supply, cmd = cycle.delay_lines(y, v, float(i), n_line, n_hose)
+        supplies.append(supply)
+        commands.append(cmd)
+    assert supplies[:n_line] == [-1.0] * n_line  # what the line held
+    assert supplies[n_line:] == [float(i) for i in range(2 * n_line)]
+    assert commands[:n_hose] == [(1, 1, 1, 1)] * n_hose
+    assert commands[n_hose:] == valves[: len(valves) - n_hose]
+    assert cycle.delay_lines(y, (0, 0, 0, 0), 7.0, 0, 0) == (7.0, (0, 0, 0, 0))  # no delay
 
 
 def test_brake_torque_is_linear_above_the_threshold(p: PlantParams) -> None:

@@ -19,18 +19,20 @@ the plant (every value assumed, see the parameter files):
   road-wheel angle (what UN R13 Annex 13 5.3.7 limits).
 
 The delay makes the driver a stateful object: it remembers what it saw (one entry per plant
-step, kept for ``reaction_s``). A run makes its own Driver.
+step, kept for ``reaction_s``). A run makes its own Driver. What the driver does each step is
+``cycle.driver_command`` (the plant's cycle runs it, compiled or not); ``Driver.command`` runs
+the same function for one step, on its own memory.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
+from . import cycle
 from .params import PlantParams
-from .plant import PlantState
+from .state import PlantState
 
 STEERING_MODES = ("none", "lane_keep")
 #: Values of keys a spec leaves out: no pedal, no steering (the scenario schema decides which
@@ -82,36 +84,50 @@ class Driver:
                 f"driver.steering must be one of {list(STEERING_MODES)}, got {self.steering!r}"
             )
         self.lane_keep = self.steering == "lane_keep"
-        self._seen: deque[tuple[float, float, float, float]] = deque()  # (t, e, L_p, yaw rate)
+        self._seen: list[float] = []  # Driver.command's sights (cycle.driver_command)
+        self._seen_at = [0, 0]
 
-    def pedal_at(self, t_s: float) -> float:
-        if t_s < self.brake_at_s:
-            return 0.0
-        if self.pedal_rise_s <= 0.0:
-            return self.pedal
-        frac = (t_s - self.brake_at_s) / self.pedal_rise_s
-        return self.pedal * (frac if frac < 1.0 else 1.0)
+    def row(self, params: PlantParams) -> list[float]:
+        """This driver with the plant's ``driver.*`` parameters, as ``cycle.driver_command``
+        reads it (``cycle.DRIVER_FIELDS``)."""
+        p = params
+        return [
+            self.brake_at_s,
+            self.pedal,
+            self.pedal_rise_s,
+            1.0 if self.lane_keep else 0.0,
+            p.driver_preview_time_s,
+            p.driver_preview_min_m,
+            p.driver_reaction_s,
+            p.driver_lateral_gain,
+            p.vehicle_wheelbase_m,
+            p.driver_yaw_rate_gain_s,
+            p.driver_steer_max_rad,
+        ]
+
+    @staticmethod
+    def sights_kept(params: PlantParams, dt_s: float) -> int:
+        """How many sights the driver holds at most when asked every ``dt_s``: those within the
+        reaction time, one a step, and two more (the buffer ``cycle.driver_command`` fills)."""
+        return int(params.driver_reaction_s / dt_s) + 8
 
     def command(self, t_s: float, state: PlantState, params: PlantParams) -> DriverCommand:
-        """Pedal travel and road-wheel steer demand now (called every plant step, in time
-        order: no min/max on the hot path)."""
-        pedal = self.pedal_at(t_s)
-        if not self.lane_keep:
-            return DriverCommand(pedal, 0.0)
-        lp = abs(state.vx_mps) * params.driver_preview_time_s
-        if lp < params.driver_preview_min_m:
-            lp = params.driver_preview_min_m
-        e = state.y_m + lp * math.sin(state.yaw_rad)
-        seen = self._seen
-        seen.append((t_s, e, lp, state.yaw_rate_rad_s))
-        # act on the latest sight at least reaction_s old (the oldest one until there is one)
-        due = t_s - params.driver_reaction_s + 1e-12
-        while len(seen) > 1 and seen[1][0] <= due:
-            seen.popleft()
-        _, e, lp, yaw_rate = seen[0]
-        delta = -params.driver_lateral_gain * math.atan(
-            2.0 * params.vehicle_wheelbase_m * e / (lp * lp)
+        """Pedal travel and road-wheel steer demand now (called in time order)."""
+        seen, at = self._seen, self._seen_at
+        first, count = at
+        if count == len(seen) // cycle.SIGHT:  # the ring is full: more room, the sights in order
+            k = cycle.SIGHT
+            kept = [seen[k * ((first + i) % count) + j] for i in range(count) for j in range(k)]
+            self._seen = seen = kept + [0.0] * (k * max(count, 8))
+            at[0] = 0
+        pedal, steer = cycle.driver_command(
+            t_s,
+            state.vx_mps,
+            state.y_m,
+            state.yaw_rad,
+            state.yaw_rate_rad_s,
+            self.row(params),
+            seen,
+            at,
         )
-        delta -= params.driver_yaw_rate_gain_s * yaw_rate
-        smax = params.driver_steer_max_rad
-        return DriverCommand(pedal, smax if delta > smax else (-smax if delta < -smax else delta))
+        return DriverCommand(pedal, steer)

@@ -1,12 +1,13 @@
 """The electric city bus plant: pure, fixed-step, deterministic (no rclpy).
 
-``step`` composes the subsystem models, each a module of named pure formulas (docs/MODELS.md):
-``pneumatics`` (foot valve, line dead time, modulator valves, chambers, reservoir, compressor),
-``motor``, ``battery``, ``tyre``, ``body`` and ``driveline``. Each step, in order: driver inputs
-(steering rate limit, foot valve, dead time), chambers and brake capacities, battery limits and
-motor torque, tyre forces at the old state, implicit wheel spin, applied tyre forces, implicit
-v_x, body motion, energy integrals, battery. Normal loads use the previous step's accelerations
-(quasi-static load transfer).
+``step`` and ``advance`` run the plant's step, written once in ``cycle.py`` (``plant_step``,
+interpreted here; the batch engine and the plant node run the same function compiled, through
+``simulator.PlantSimulator``). It composes the subsystem models, each a module of named pure
+formulas (docs/MODELS.md): ``pneumatics`` (foot valve, line dead time, modulator valves,
+chambers, reservoir, compressor), ``motor``, ``battery``, ``tyre``, ``body`` and
+``driveline``. Normal loads use the previous step's accelerations (quasi-static load transfer).
+This module holds the rest: the initial state, the constants of a parameter set, what the
+sensors and the ground-truth topics read from a state.
 
 Delays live in the state: the line's past foot-valve pressures and the hose's past valve
 commands (rebuilt if dt_s changes); the valve state acting on a chamber is its solenoids'
@@ -33,128 +34,23 @@ from typing import NamedTuple
 
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 
-from . import pneumatics
-from .battery import BatteryConsts, battery_consts, battery_step, open_circuit_voltage_v
+from . import cycle, pneumatics
+from .battery import BatteryConsts, battery_consts, open_circuit_voltage_v
 from .battery import power_limits_w as _power_limits_w
-from .body import (
-    BodyConsts,
-    air_drag_n,
-    body_consts,
-    body_frame_forces,
-    contact_velocities_mps,
-    free_wheel_spin,
-    friction_powers_w,
-    longitudinal_speed_mps,
-    normal_loads_n,
-    planar_motion,
-    steering_angle_rad,
-)
-from .driveline import DrivelineConsts, driveline_consts, driven_axle_spin, shaft_energy_j
-from .motor import (
-    MotorConsts,
-    electrical_power_w,
-    motor_consts,
-    shaft_torque_nm,
-    torque_limits_nm,
-)
+from .body import BodyConsts, body_consts, contact_velocities_mps
+from .driveline import DrivelineConsts, driveline_consts, shaft_energy_j
+from .motor import MotorConsts, motor_consts, torque_limits_nm
 from .params import PlantParams
-from .pneumatics import (
-    PneumaticConsts,
-    brake_circuit,
-    check_valve_cmd,
-    delay_steps,
-    foot_valve_pressure_pa,
-    line_dead_time,
-    modulator_valves,
-    pneumatic_consts,
-    reservoir,
-    transport_delay,
-)
+from .pneumatics import PneumaticConsts, check_valve_cmd, delay_steps, pneumatic_consts
 from .road import Road, Surface
-from .tyre import (
-    TyreConsts,
-    applied_tyre_force,
-    rolling_power_w,
-    rolling_resistance_moments_nm,
-    slip_ratio,
-    tyre_consts,
-    tyre_forces,
-    wheel_friction_split_nm,
-)
 
-Quad = tuple[float, float, float, float]
+# the records, defined in the leaf state.py, are imported from here too
+from .state import PlantInputs as PlantInputs
+from .state import PlantState as PlantState
+from .state import Quad as Quad
+from .tyre import TyreConsts, slip_ratio, tyre_consts
 
 INFLATE, HOLD, EXHAUST = VALVE_INFLATE, VALVE_HOLD, VALVE_EXHAUST
-
-# builds a PlantState without the Python-level NamedTuple __new__ (a C call; hot path only)
-_new_state = tuple.__new__
-
-
-class PlantInputs(NamedTuple):
-    """Actuator and driver inputs held over one step (a NamedTuple: built every step, cheaply).
-
-    valve_cmd: per wheel +1 inflate, 0 hold, -1 exhaust. motor_torque_cmd_nm: shaft, + drives.
-    pedal: 0..1 brake pedal travel (sets the foot-valve pressure). steer_rad: road-wheel angle
-    demand (+ left); the steering system follows it at a limited rate.
-    """
-
-    valve_cmd: tuple[int, int, int, int] = (INFLATE, INFLATE, INFLATE, INFLATE)
-    motor_torque_cmd_nm: float = 0.0
-    pedal: float = 0.0
-    steer_rad: float = 0.0
-
-
-class PlantState(NamedTuple):
-    """Full plant state plus the last step's tyre outputs and energy accumulators.
-
-    An immutable NamedTuple rather than a frozen dataclass: it is rebuilt every 1 kHz step and a
-    34-field frozen dataclass costs ~8 us to construct, a NamedTuple ~1 us. Use ``_replace``.
-    """
-
-    t_s: float
-    x_m: float
-    y_m: float
-    yaw_rad: float
-    vx_mps: float
-    vy_mps: float
-    yaw_rate_rad_s: float
-    accel_x_mps2: float
-    accel_y_mps2: float
-    wheel_speed_rad_s: Quad
-    relaxed_slip: Quad
-    chamber_pressure_pa: Quad
-    line_pressure_pa: tuple[float, ...]  # foot-valve pressure history, oldest first
-    foot_valve_pressure_pa: float
-    motor_torque_nm: float
-    motor_angle_rad: float
-    battery_soc: float
-    battery_voltage_v: float
-    battery_discharge_current_a: float
-    pedal: float
-    steer_rad: float
-    tyre_force_x_n: Quad
-    tyre_force_y_n: Quad
-    normal_load_n: Quad
-    pneumatic_torque_nm: Quad
-    brake_work_j: float
-    tyre_slip_work_j: float
-    motor_shaft_work_j: float
-    drag_work_j: float
-    rolling_work_j: float
-    battery_net_discharge_energy_j: float  # integral of V * I dt, positive = net discharge
-    battery_charged_energy_j: float  # integral of the charging part only (>= 0, gross)
-    motor_speed_rad_s: float  # rotor; the differential carrier turns at this / (i_g i_0)
-    halfshaft_twist_rad: tuple[float, float]  # (left, right), motor side ahead of the wheel +
-    halfshaft_torque_nm: float  # each half-shaft (equal: open differential), driving +
-    driveline_damping_work_j: float
-    motor_loss_work_j: float  # electrical - mechanical, >= 0, both directions
-    chamber_temperature_k: Quad
-    valve_state: tuple[int, int, int, int]  # acting on the chambers (the armatures' positions)
-    solenoid_pending_s: tuple[float, ...]  # (hold, exhaust) per wheel: coil != armature for
-    valve_cmd_line: tuple[int, ...]  # commands in the hose, 4 per step, oldest first
-    reservoir_pressure_pa: float
-    compressor_on: bool
-    air_used_kg: float  # drawn from the reservoir by the chambers, cumulative
 
 
 @dataclass(frozen=True)
@@ -405,177 +301,38 @@ def initial_state(p: PlantParams, initial_speed_mps: float, soc: float) -> Plant
     )
 
 
-def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float) -> PlantState:
-    """Advance the plant by one fixed step ``dt_s`` (1 ms nominal). Pure and deterministic.
-
-    Fast enough for 1 kHz in pure Python (``scripts/bench_plant.py``): constants precomputed per
-    parameter set, one call per subsystem and wheel, plain floats.
-    """
-    # Longer than our ~120-line bound: a third of it is the state tuple (one line per field:
-    # body, wheels, brakes and air, driveline, energy stores), and each section is already one
-    # call per subsystem or wheel; splitting further would only pass the same locals around.
-    c = _CONSTS_CACHE.get(id(p))
-    if c is None or c.params is not p:
-        c = plant_consts(p)
-    _, bk, tk, pk, mk, ek, dk = c
-    dt = dt_s
-    isfinite = math.isfinite
-    if not (
-        isfinite(u.motor_torque_cmd_nm) and isfinite(u.pedal) and isfinite(u.steer_rad) and dt > 0.0
-    ):
+def _checked(u: PlantInputs, dt_s: float) -> None:
+    """Raise ValueError for inputs the step may not take: non-finite, or a bad valve state."""
+    code = cycle.input_error((1, 1, 1, 1), u.motor_torque_cmd_nm, u.pedal, u.steer_rad, dt_s)
+    if code == cycle.NON_FINITE:
         raise ValueError(f"non-finite plant input or step: {u!r}, dt_s={dt_s!r}")
-
-    # --- driver inputs: steering system, foot valve, line dead time
-    steer = steering_angle_rad(s.steer_rad, u.steer_rad, dt, bk)
-    pedal = u.pedal
-    pedal = 1.0 if pedal > 1.0 else (0.0 if pedal < 0.0 else pedal)
-    p_fv = foot_valve_pressure_pa(pedal, s.reservoir_pressure_pa, pk)
-    supply, line = line_dead_time(s.line_pressure_pa, s.foot_valve_pressure_pa, p_fv, dt, pk)
-
-    # --- modulator valves: the commands through the hose's delay, then the solenoids
     check_valve_cmd(u.valve_cmd)
-    n_hose = delay_steps(pk.modulator_line_delay_s, dt)
-    cmd, hose = transport_delay(s.valve_cmd_line, s.valve_state, u.valve_cmd, n_hose)
-    vstate, pending = modulator_valves(s.valve_state, cmd, s.solenoid_pending_s, dt, pk)
-
-    # --- brake chambers and the torque each brake can give; the reservoir they draw from
-    pres, temp, tcap, drawn = brake_circuit(
-        s.chamber_pressure_pa, s.chamber_temperature_k, vstate, supply, dt, pk
-    )
-    p_res, comp_on = reservoir(s.reservoir_pressure_pa, s.compressor_on, drawn, dt, pk)
-
-    # --- battery limits and motor torque (within the envelope before and after the lag)
-    om0, om1, om2, om3 = om = s.wheel_speed_rad_s
-    w_m = s.motor_speed_rad_s
-    soc = s.battery_soc
-    ocv = open_circuit_voltage_v(soc, ek.ocv_table_v)
-    p_chg, p_dis = _power_limits_w(ocv, soc, ek)
-    t_regen, t_drive = torque_limits_nm(w_m, p_chg, p_dis, mk)
-    tm = shaft_torque_nm(s.motor_torque_nm, u.motor_torque_cmd_nm, w_m, t_regen, t_drive, dt, mk)
-
-    # --- tyres at the old state
-    vx = s.vx_mps
-    vy = s.vy_mps
-    yr = s.yaw_rate_rad_s
-    cd = math.cos(steer)
-    sd = math.sin(steer)
-    fz = normal_loads_n(s.accel_x_mps2, s.accel_y_mps2, bk)
-    vl, vt = contact_velocities_mps(vx, vy, yr, cd, sd, bk)
-    sf = wheel_surfaces(road, s.x_m, s.y_m, s.yaw_rad, bk)
-    lr = s.relaxed_slip
-    ky = tk.lateral_slip_scale
-    c0, c1, c2, c3 = sf[0].burckhardt, sf[1].burckhardt, sf[2].burckhardt, sf[3].burckhardt
-    fxb0, fy0, dmp0, kv0, rx0 = tyre_forces(vl[0], vt[0], om0, lr[0], fz[0], ky[0], c0, dt, tk)
-    fxb1, fy1, dmp1, kv1, rx1 = tyre_forces(vl[1], vt[1], om1, lr[1], fz[1], ky[1], c1, dt, tk)
-    fxb2, fy2, dmp2, kv2, rx2 = tyre_forces(vl[2], vt[2], om2, lr[2], fz[2], ky[2], c2, dt, tk)
-    fxb3, fy3, dmp3, kv3, rx3 = tyre_forces(vl[3], vt[3], om3, lr[3], fz[3], ky[3], c3, dt, tk)
-
-    # --- wheel spin (implicit in the tyre force, the brake and the rolling resistance moment)
-    jw = bk.wheel_inertia_kg_m2
-    mrr = rolling_resistance_moments_nm(fz, tk)
-    fcap = (tcap[0] + mrr[0], tcap[1] + mrr[1], tcap[2] + mrr[2], tcap[3] + mrr[3])
-    n0, tb0 = free_wheel_spin(om0, jw[0], dmp0, fxb0, fcap[0], dt, bk)
-    n1, tb1 = free_wheel_spin(om1, jw[1], dmp1, fxb1, fcap[1], dt, bk)
-    i_dl = dk.ratio
-    twist0 = s.halfshaft_twist_rad
-    nc, twist, n2, n3, tb2, tb3, t_shaft = driven_axle_spin(
-        w_m / i_dl, twist0, om2, om3, dmp2, dmp3, fxb2, fxb3, fcap[2], fcap[3], tm, dt, dk
-    )
-
-    # --- tyre forces applied at the new wheel speeds, relaxed slips
-    f0, l0 = applied_tyre_force(fxb0, dmp0, rx0, n0 - om0, tk)
-    f1, l1 = applied_tyre_force(fxb1, dmp1, rx1, n1 - om1, tk)
-    f2, l2 = applied_tyre_force(fxb2, dmp2, rx2, n2 - om2, tk)
-    f3, l3 = applied_tyre_force(fxb3, dmp3, rx3, n3 - om3, tk)
-    fw = (f0, f1, f2, f3)
-    fy = (fy0, fy1, fy2, fy3)
-
-    # --- body: v_x implicit in the tyre forces, then the forces it implies, then the motion
-    drag = air_drag_n(vx, bk)
-    sfx0 = body_frame_forces(fw, fy, cd, sd, bk)[0]
-    kv = (kv0, kv1, kv2, kv3)
-    vx1 = longitudinal_speed_mps(vx, vy, yr, sfx0, kv, drag, cd, dt, bk)
-    dvx = vx1 - vx
-    fx = (f0 + kv0 * dvx, f1 + kv1 * dvx, f2 + kv2 * dvx, f3 + kv3 * dvx)  # linear in v_x
-    sfx, sfy, mz = body_frame_forces(fx, fy, cd, sd, bk)
-    m = bk.mass_kg
-    res_app = sfx + m * vy * yr - m * dvx / dt  # air drag actually applied (against +x)
-    x1, y1, yaw1, vy1, yr1, vxm, vym, yrm = planar_motion(
-        s.x_m, s.y_m, s.yaw_rad, vx, vy, yr, vx1, sfy, mz, dt, bk
-    )
-
-    # --- energy integrals (mid-step velocities close the discrete balance) and battery
-    om_new = (n0, n1, n2, n3)
-    tb, t_roll = wheel_friction_split_nm((tb0, tb1, tb2, tb3), tcap)
-    w_brake, w_slip = friction_powers_w(om, om_new, tb, fw, sfx, sfy, mz, vxm, vym, yrm, bk)
-    w_m1 = nc * i_dl
-    w_m_mid = 0.5 * (w_m + w_m1)
-    p_shaft = tm * w_m_mid
-    # driveline losses = power into the half-shafts - their spring energy's rise
-    d_mid = w_m_mid / i_dl - 0.25 * (om2 + n2 + om3 + n3)
-    e_damp = dt * 2.0 * t_shaft * d_mid - shaft_energy_j(twist, dk) + shaft_energy_j(twist0, dk)
-    p_el = electrical_power_w(p_shaft, tm, w_m_mid, mk)
-    soc1, volt, cur = battery_step(soc, ocv, p_el, p_chg, p_dis, dt, ek)
-    p_term = volt * cur
-
-    return _new_state(
-        PlantState,
-        (
-            s.t_s + dt,
-            x1,
-            y1,
-            yaw1,
-            vx1,
-            vy1,
-            yr1,
-            (sfx - res_app) / m,
-            sfy / m,
-            om_new,
-            (l0, l1, l2, l3),
-            pres,
-            line,
-            p_fv,
-            tm,
-            s.motor_angle_rad + dt * w_m_mid,
-            soc1,
-            volt,
-            cur,
-            pedal,
-            steer,
-            fx,
-            fy,
-            fz,
-            tb,
-            s.brake_work_j + dt * w_brake,
-            s.tyre_slip_work_j + dt * w_slip,
-            s.motor_shaft_work_j + dt * p_shaft,
-            s.drag_work_j + dt * res_app * vxm,
-            s.rolling_work_j + dt * rolling_power_w(om, om_new, t_roll),
-            s.battery_net_discharge_energy_j + dt * p_term,
-            s.battery_charged_energy_j + (-dt * p_term if p_term < 0.0 else 0.0),
-            w_m1,
-            twist,
-            t_shaft,
-            s.driveline_damping_work_j + e_damp,
-            s.motor_loss_work_j + dt * (p_el - p_shaft),
-            temp,
-            vstate,
-            pending,
-            hose,
-            p_res,
-            comp_on,
-            s.air_used_kg + drawn,
-        ),
-    )
 
 
 def advance(
     s: PlantState, u: PlantInputs, p: PlantParams, road: Road, duration_s: float, dt_s: float
 ) -> PlantState:
-    """``round(duration_s / dt_s)`` steps with the same inputs."""
+    """``round(duration_s / dt_s)`` steps of ``dt_s`` (1 ms nominal) with the same inputs: the
+    cycle's ``plant_step`` (``cycle.py``), interpreted. Pure and deterministic; a non-finite
+    input or a valve state other than +1/0/-1 raises ValueError."""
+    _checked(u, dt_s)
+    c = _CONSTS_CACHE.get(id(p))
+    if c is None or c.params is not p:
+        c = plant_consts(p)
+    pk = c.pneumatic
+    n_line = delay_steps(pk.line_dead_time_s, dt_s)
+    n_hose = delay_steps(pk.modulator_line_delay_s, dt_s)
+    y = cycle.flatten(s, n_line, n_hose)
+    consts, rt, valves = c[1:], cycle.road_tuple(road), tuple(u.valve_cmd)
+    torque, pedal, steer = u.motor_torque_cmd_nm, u.pedal, u.steer_rad
     for _ in range(round(duration_s / dt_s)):
-        s = step(s, u, p, road, dt_s)
-    return s
+        cycle.plant_step(y, valves, torque, pedal, steer, dt_s, n_line, n_hose, consts, rt)
+    return cycle.unflatten(y, n_line)
+
+
+def step(s: PlantState, u: PlantInputs, p: PlantParams, road: Road, dt_s: float) -> PlantState:
+    """Advance the plant by one fixed step ``dt_s`` (1 ms nominal): ``advance`` by one step."""
+    return advance(s, u, p, road, dt_s, dt_s) if dt_s > 0.0 else _checked(u, dt_s)
 
 
 def sense(s: PlantState, p: PlantParams, road: Road) -> Sensors:

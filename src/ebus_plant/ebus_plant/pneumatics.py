@@ -122,39 +122,6 @@ def delay_steps(delay_s: float, dt_s: float) -> int:
     return int(delay_s / dt_s + 0.5)
 
 
-def transport_delay(buffer: tuple, fill: tuple, value: tuple, n_delay: int) -> tuple[tuple, tuple]:
-    """(value ``n_delay`` steps ago, new buffer): a dead time of whole steps for a value that
-    is a tuple of w numbers (w = len(value)).
-
-    ``buffer`` holds the past ``n_delay`` values flat (w numbers each), oldest first: a flat
-    tuple of numbers like every other state field. It is rebuilt full of ``fill`` when its
-    length does not fit (first step, new dt).
-    """
-    if n_delay == 0:
-        return value, ()
-    w = len(value)
-    if len(buffer) != n_delay * w:
-        buffer = fill * n_delay
-    return buffer[:w], buffer[w:] + value
-
-
-def line_dead_time(
-    line_pa: tuple[float, ...],
-    last_foot_valve_pa: float,
-    foot_valve_pa: float,
-    dt_s: float,
-    k: PneumaticConsts,
-) -> tuple[float, tuple[float, ...]]:
-    """(pressure at the modulators, new line) through the line's dead time.
-
-    ``line_pa`` holds the past round(dead time / dt_s) foot-valve pressures, oldest first; it is
-    rebuilt from ``last_foot_valve_pa`` when its length does not fit dt_s (first step, new dt).
-    """
-    n_delay = delay_steps(k.line_dead_time_s, dt_s)
-    out, line = transport_delay(line_pa, (last_foot_valve_pa,), (foot_valve_pa,), n_delay)
-    return out[0], line
-
-
 def flow_function_s_per_m(pressure_ratio: float, k: PneumaticConsts) -> float:
     """psi(p_down / p_up) of the orifice equation (module docstring), s/m; ratio in (0, 1]."""
     if pressure_ratio <= k.critical_pressure_ratio:

@@ -35,10 +35,10 @@ from typing import Any
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.constants import CYCLE_S, VALVE_HOLD, VALVE_INFLATE
 from ebus_plant import compiled
-from ebus_plant.compiled import CompiledCycle
+from ebus_plant.compiled import PlantCycle
 from ebus_plant.driver import Driver
 from ebus_plant.params import PlantParams
-from ebus_plant.plant import PlantInputs, Sensors, Truth, initial_state, sense, step, truth
+from ebus_plant.plant import Sensors, Truth, initial_state, sense, truth
 from ebus_plant.road import road_from_spec
 
 WHEEL_INDEX = {"fl": 0, "fr": 1, "rl": 2, "rr": 3}
@@ -83,17 +83,6 @@ class ModulatorFault:
         return cls(WHEEL_INDEX[f["wheel"]], float(f["at_s"]), MODULATOR_FAULT_VALVE[mode])
 
 
-def faulty_valves(
-    valves: tuple[int, ...], faults: Sequence[ModulatorFault], t_s: float
-) -> tuple[int, ...]:
-    """The valve states the modulators take at ``t_s`` for the commanded ``valves``."""
-    out = list(valves)
-    for f in faults:
-        if t_s >= f.at_s - 1e-12:
-            out[f.wheel] = f.valve
-    return tuple(out)
-
-
 class PlantSimulator:
     """One run of the plant, cycle by cycle."""
 
@@ -119,14 +108,21 @@ class PlantSimulator:
         self._braked = False
         self._stopped_since: float | None = None
         self.cycle = 0
-        # the same ten steps compiled (ebus_plant.compiled), when numba is there
-        self._compiled = (
-            CompiledCycle(
-                params, self.road, self.driver, self.modulator_faults, self.dt_s, self.state
-            )
-            if compiled.available()
-            else None
+        # the cycle (ebus_plant.cycle), compiled when numba is there (ebus_plant.compiled)
+        self._cycle = PlantCycle(
+            params,
+            self.road,
+            self.driver,
+            self.modulator_faults,
+            self.dt_s,
+            self.state,
+            compiled=compiled.available(),
         )
+
+    @property
+    def compiled(self) -> bool:
+        """Whether this run's cycle runs compiled (the results are the same either way)."""
+        return self._cycle.compiled
 
     @property
     def t_s(self) -> float:
@@ -139,16 +135,7 @@ class PlantSimulator:
         s = self.state
         valves = tuple(int(v) for v in valve_cmd)
         torque = float(motor_torque_cmd_nm)
-        if self._compiled is not None:
-            s = self._compiled.advance(s, valves, torque, self.t_s, STEPS_PER_CYCLE)
-        else:
-            t0, dt, p, road = self.t_s, self.dt_s, self.params, self.road
-            command, faults = self.driver.command, self.modulator_faults
-            for k in range(STEPS_PER_CYCLE):
-                t = t0 + k * dt
-                cmd = command(t, s, p)
-                acting = faulty_valves(valves, faults, t) if faults else valves
-                s = step(s, PlantInputs(acting, torque, cmd.pedal, cmd.steer_rad), p, road, dt)
+        s = self._cycle.advance(s, valves, torque, self.t_s, STEPS_PER_CYCLE)
         self.state = s
         self.cycle += 1
         self._track_end()
@@ -157,8 +144,7 @@ class PlantSimulator:
         """The compressor delivers nothing from now on (the scenario's supply_cut)."""
         self._supply_cut_at_s = None
         self.params = replace(self.params, brake_compressor_free_air_flow_m3_s=0.0)
-        if self._compiled is not None:
-            self._compiled.set_params(self.params)
+        self._cycle.set_params(self.params)
 
     def _track_end(self) -> None:
         s = self.state

@@ -50,7 +50,7 @@ def run_bench(quick: bool = False, processes: bool = True) -> dict[str, Any]:
     res["codec_us_per_frame_worst"] = codec_us_per_frame(500 if quick else 2000)
     from ebus_plant import compiled
 
-    res["plant_reference_us_per_step"] = plant_us_per_step(100 if quick else 300, False)
+    res["plant_interpreted_us_per_step"] = plant_us_per_step(100 if quick else 300, False)
     if compiled.available():
         res["plant_us_per_step"] = plant_us_per_step(100 if quick else 300)
         res["compiled_plant_load_s"] = compiled_plant_load_s(1 if quick else 3)
@@ -113,11 +113,11 @@ def format_bench(r: dict[str, Any]) -> str:
         f"CAN codec (encode+E2E+pack+unpack+check+decode), worst frame: "
         f"{r['codec_us_per_frame_worst']:.1f} us   (target <= 50 us)",
     ]
-    ref = r.get("plant_reference_us_per_step")
+    ref = r.get("plant_interpreted_us_per_step")
     if "plant_us_per_step" in r and ref:
         lines.append(
             f"plant step (1 kHz, all models): compiled {r['plant_us_per_step']:.1f} us, "
-            f"reference (Python) {ref:.1f} us, {ref / r['plant_us_per_step']:.0f}x   "
+            f"interpreted {ref:.1f} us, {ref / r['plant_us_per_step']:.0f}x   "
             "(target <= 40 us)"
         )
         if "compiled_plant_load_s" in r:

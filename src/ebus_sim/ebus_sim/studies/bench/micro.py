@@ -34,7 +34,7 @@ def codec_us_per_frame(n: int = 2000) -> float:
 def plant_us_per_step(cycles: int = 300, compiled: bool = True) -> float:
     """One 1 kHz plant step inside the cycle-level simulator, braking on wet asphalt: the
     compiled cycle's (ebus_plant.compiled: a tenth of a cycle, its state conversion included)
-    or, ``compiled=False``, the reference ``plant.step``."""
+    or, ``compiled=False``, the same cycle interpreted."""
     from ebus_plant.compiled import ENV_SWITCH
     from ebus_plant.params import default_params_path, load_plant_params
     from ebus_plant.simulator import STEPS_PER_CYCLE, PlantSimulator
