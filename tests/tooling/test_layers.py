@@ -8,6 +8,7 @@ The layer table is read from ARCHITECTURE.md, so the document and the test canno
 from __future__ import annotations
 
 import ast
+import itertools
 import re
 from pathlib import Path
 
@@ -118,15 +119,55 @@ def upward_imports(table: list[tuple[int, list[str]]]) -> list[str]:
     return bad
 
 
-def import_cycles() -> list[list[str]]:
-    """The strongly connected components of the import graph with more than one module
-    (Tarjan), each sorted."""
-    graph = {m: sorted({t for t, _ in imports_of(m)}) for m in MODULES}
+def import_graph() -> dict[str, dict[str, int]]:
+    """importer -> {imported module: line of the first import}, every module of ours.
+
+    Importing ``a.b.c`` runs the ``__init__`` of ``a`` and ``a.b`` first, so a module outside a
+    package that imports one of its modules also imports the package itself (``a.b``: edge
+    added); a module inside it does not (its package is already being imported)."""
+    graph: dict[str, dict[str, int]] = {}
+    for module in MODULES:
+        edges: dict[str, int] = {}
+        for target, line in imports_of(module):
+            parts = target.split(".")
+            for n in range(1, len(parts) + 1):
+                name = ".".join(parts[:n])
+                inside = module == name or module.startswith(name + ".")
+                if name in MODULES and not inside and name not in edges:
+                    edges[name] = line
+        graph[module] = edges
+    return graph
+
+
+def _cycle_through(start: str, comp: set[str], graph: dict[str, dict[str, int]]) -> list[str]:
+    """A shortest import path start -> ... -> start inside the component ``comp``."""
+    came: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for v in frontier:
+            for w in sorted(graph[v]):
+                if w == start:
+                    path = [v]
+                    while path[-1] != start:
+                        path.append(came[path[-1]])
+                    return [start, *reversed(path[:-1]), start]
+                if w in comp and w not in came:
+                    came[w] = v
+                    nxt.append(w)
+        frontier = nxt
+    raise AssertionError(f"no cycle through {start}")  # a component of >1 module has one
+
+
+def import_cycles() -> list[str]:
+    """Every strongly connected component of the import graph with more than one module
+    (Tarjan), each told as one import cycle through it: ``a (file:line) -> b (...) -> a``."""
+    graph = import_graph()
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
     on_stack: set[str] = set()
-    cycles: list[list[str]] = []
+    comps: list[set[str]] = []
 
     def visit(v: str) -> None:
         index[v] = low[v] = len(index)
@@ -139,20 +180,25 @@ def import_cycles() -> list[list[str]]:
             elif w in on_stack:
                 low[v] = min(low[v], index[w])
         if low[v] == index[v]:
-            comp = []
+            comp = set()
             while True:
                 w = stack.pop()
                 on_stack.discard(w)
-                comp.append(w)
+                comp.add(w)
                 if w == v:
                     break
             if len(comp) > 1:
-                cycles.append(sorted(comp))
+                comps.append(comp)
 
     for v in MODULES:
         if v not in index:
             visit(v)
-    return cycles
+    told = []
+    for comp in comps:
+        path = _cycle_through(min(comp), comp, graph)
+        hops = [f"{a} ({_where(a, graph[a][b])})" for a, b in itertools.pairwise(path)]
+        told.append(" -> ".join([*hops, path[-1]]) + f"  [{len(comp)} modules: {sorted(comp)}]")
+    return told
 
 
 def test_the_layer_table_covers_every_package() -> None:
@@ -169,7 +215,29 @@ def test_no_import_runs_against_the_layer_table() -> None:
 
 def test_no_import_cycle_in_src() -> None:
     cycles = import_cycles()
-    assert not cycles, "import cycles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
+    assert not cycles, "import cycles:\n" + "\n".join(cycles)
+
+
+def test_a_planted_cycle_is_found_and_told(tmp_path: Path, monkeypatch) -> None:
+    """The checker itself: a -> b (function-level) -> c (TYPE_CHECKING) -> a is reported with
+    every hop's file and line."""
+    sources = {
+        "a": "from ebus_sim.analysis import probe_b\n",
+        "b": "def f():\n    from . import probe_c\n",
+        "c": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import ebus_sim.analysis.probe_a\n",
+    }
+    for name, source in sources.items():
+        (tmp_path / f"probe_{name}.py").write_text(source)
+        monkeypatch.setitem(
+            MODULES, f"ebus_sim.analysis.probe_{name}", tmp_path / f"probe_{name}.py"
+        )
+    told = [c for c in import_cycles() if "probe_a" in c]
+    assert len(told) == 1, told
+    a, b, c = (f"ebus_sim.analysis.probe_{n}" for n in "abc")
+    assert told[0].startswith(
+        f"{a} ({tmp_path / 'probe_a.py'}:1) -> {b} ({tmp_path / 'probe_b.py'}:2) -> {c} ("
+    ), told
+    assert told[0].split("  [")[0].endswith(f":3) -> {a}"), told
 
 
 @pytest.mark.parametrize(
