@@ -4,8 +4,7 @@ tests/unit/test_bcu_unseen_wheel.py)."""
 
 from __future__ import annotations
 
-from ebus_bcu.records import Estimate, Supervision
-from ebus_bcu.strategies.base import ControlMemory
+from ebus_bcu.records import ControlMemory, Estimate, Supervision
 
 REAR_ABS = [2, 3]
 

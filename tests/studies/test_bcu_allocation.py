@@ -6,9 +6,10 @@ from dataclasses import replace
 
 import pytest
 
-from ebus_bcu.bcu import BcuInputs, initial_state, step
+from ebus_bcu.bcu import initial_state, step
 from ebus_bcu.design_model import BusConfig, simulate_stop
 from ebus_bcu.params import load_bcu_params
+from ebus_bcu.records import BcuInputs
 
 R = 0.48
 

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from ebus_bcu import estimation as est
-from ebus_bcu.bcu import BcuInputs, initial_state, step
+from ebus_bcu.bcu import initial_state, step
 from ebus_bcu.design_model import BusConfig, simulate_stop
 from ebus_bcu.params import load_bcu_params
+from ebus_bcu.records import BcuInputs, SensorHealth
 from ebus_bcu.strategies.base import lowpass
 from helpers.params import REALISTIC_SENSOR_NOISE
 
@@ -338,8 +339,8 @@ def test_a_locked_wheel_in_a_yawing_bus_is_not_a_frozen_sensor() -> None:
     at 0.35 rad/s (no_abs on split mu). The stuck check wants a frozen non-zero *reading*, so it
     does not fire; a reading frozen at 2 m/s does, whatever the yaw."""
 
-    def cycles(omega_rad_s: float, ground_mps: float) -> est.SensorHealth:
-        h, v = est.SensorHealth(), 8.0
+    def cycles(omega_rad_s: float, ground_mps: float) -> SensorHealth:
+        h, v = SensorHealth(), 8.0
         for _ in range(3 * P.sensor_stuck_cycles):
             h = est.check_sensor(h, omega_rad_s, omega_rad_s, ground_mps, v, 8e5, P)
             v -= 0.05  # the reference moves on: 0.25 m/s per sensor_stuck_cycles
@@ -349,11 +350,11 @@ def test_a_locked_wheel_in_a_yawing_bus_is_not_a_frozen_sensor() -> None:
     assert cycles(2.0 / R, 2.0 - 0.36).excluded
 
 
-def _spin_up(overshoot_cycles: int) -> est.SensorHealth:
+def _spin_up(overshoot_cycles: int) -> SensorHealth:
     """One sensor through the split-mu trace of a healthy dry front wheel at 5 m/s: locked
     (slip 0.8), released, spun up past the bus by the tyre's relaxation lag (1.9 x after 40 ms)
     for ``overshoot_cycles``, then rolling."""
-    v, h, prev = 5.0, est.SensorHealth(), 0.0
+    v, h, prev = 5.0, SensorHealth(), 0.0
     ratios = [0.97] * 5 + [0.2, 0.25, 0.5, 0.75, 1.0] + [1.9] * overshoot_cycles + [1.0] * 5
     for ratio in ratios:
         omega = ratio * v / R

@@ -68,8 +68,8 @@ def test_limit_pair_holds_the_higher_wheel_to_the_lower_plus_the_allowance():
 
 def test_gma_allowance_grows_at_its_rate_up_to_its_maximum_and_restarts():
     from ebus_bcu.params import load_bcu_params
+    from ebus_bcu.records import ControlMemory
     from ebus_bcu.strategies.axle import gma_allowance_nm, rear_allowance_nm
-    from ebus_bcu.strategies.base import ControlMemory
 
     p = load_bcu_params()
     front_abs, none = (True, False, False, False), (False,) * 4

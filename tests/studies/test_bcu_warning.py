@@ -11,9 +11,10 @@ import dataclasses
 
 import pytest
 
-from ebus_bcu.bcu import BcuInputs, frame_signals, initial_state, step
+from ebus_bcu.bcu import frame_signals, initial_state, step
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.pressure import predicted_pressure_pa
+from ebus_bcu.records import BcuInputs
 from ebus_bcu.stages import warning
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE

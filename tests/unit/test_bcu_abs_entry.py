@@ -10,7 +10,8 @@ from dataclasses import replace
 import pytest
 
 from ebus_bcu.params import load_bcu_params
-from ebus_bcu.strategies.base import ControlMemory, decel_entry_slip
+from ebus_bcu.records import ControlMemory
+from ebus_bcu.strategies.base import decel_entry_slip
 from ebus_bcu.strategies.phase_plane_abs import phase_plane_wheels
 from ebus_bcu.strategies.rule_based import RB_HOLD, RB_NORMAL, RB_RELEASE, rule_based_abs
 from helpers.bcu_records import estimate

@@ -9,13 +9,14 @@ import pytest
 import yaml
 
 from ebus_bcu import pressure
-from ebus_bcu.bcu import BcuOutputs, frame_signals
+from ebus_bcu.bcu import frame_signals
 from ebus_bcu.params import (
     BcuParams,
     ParameterError,
     default_params_path,
     load_bcu_params,
 )
+from ebus_bcu.records import BcuOutputs
 from ebus_bcu.strategies import STRATEGIES, STRATEGY_CODE
 from ebus_msgs_py import topics
 from ebus_msgs_py.can import matrix

@@ -16,11 +16,11 @@ from ebus_bcu.pressure import (
     VALVE_EXHAUST,
     VALVE_HOLD,
     VALVE_INFLATE,
-    ValveState,
     min_pulse_s,
     predicted_pressure_pa,
     valve_for_target,
 )
+from ebus_bcu.records import ValveState
 
 SHIPPED = replace(load_bcu_params(overrides={"strategy": "proposed"}), valve_latency_s=0.0)
 P = replace(SHIPPED, valve_hold_relax_s=0.0)  # the band alone (its relaxing: the last test)

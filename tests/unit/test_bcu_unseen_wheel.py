@@ -14,9 +14,9 @@ import pytest
 
 from ebus_bcu import estimation as est
 from ebus_bcu.params import load_bcu_params
-from ebus_bcu.pressure import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE, ValveState
+from ebus_bcu.pressure import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
+from ebus_bcu.records import ControlMemory, SensorHealth, ValveState
 from ebus_bcu.stages.actuate import dithered_valve, unseen_wheel_torque_nm
-from ebus_bcu.strategies.base import ControlMemory
 from ebus_bcu.strategies.phase_plane_abs import phase_plane_wheels
 from ebus_bcu.strategies.proposed_plus import motor_share_nm
 from helpers.bcu_records import REAR_ABS, estimate, memory, supervision
@@ -27,7 +27,7 @@ FL, FR, RL, RR = range(4)
 
 
 def test_sensor_health_counts_the_time_since_the_exclusion() -> None:
-    h = est.SensorHealth()
+    h = SensorHealth()
     assert h.excluded_s == 0.0
     h = est.check_sensor(h, 10.0, float("nan"), 5.0, 5.0, 0.0, P)  # a NaN reading excludes
     assert h.excluded and h.excluded_s == 0.0

@@ -12,8 +12,9 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from ebus_bcu.bcu import BcuInputs, BcuOutputs, BcuState, frame_signals, initial_state, step
+from ebus_bcu.bcu import frame_signals, initial_state, step
 from ebus_bcu.params import BcuParams
+from ebus_bcu.records import BcuInputs, BcuOutputs, BcuState
 
 DEMAND_FRAME = "VCU_BrakeDemand"
 ALLOWANCE_FRAME = "VCU_RegenAllowance"

@@ -22,57 +22,19 @@ open differential: a shaft torque T gives -T i / 2 of braking torque at each rea
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 from ebus_bcu import strategies
 from ebus_bcu.params import BcuParams
-from ebus_bcu.pressure import ValveState, command
-from ebus_bcu.records import BcuInputs
+from ebus_bcu.pressure import command
+from ebus_bcu.records import REQUEST_NONE, BcuInputs, BcuOutputs, BcuState, EstimatorState
 from ebus_bcu.stages import warning
 from ebus_bcu.stages.actuate import actuate
-from ebus_bcu.stages.estimate import EstimatorState, estimate
-from ebus_bcu.stages.supervise import SupervisorState, supervise
+from ebus_bcu.stages.estimate import estimate
+from ebus_bcu.stages.supervise import supervise
 from ebus_bcu.strategies import STRATEGY_CODE
-from ebus_bcu.strategies.base import B4, F4, I4, N_WHEELS, REQUEST_NONE, ControlMemory, clip
+from ebus_bcu.strategies.base import clip
 from ebus_bcu.strategies.no_abs import NoAbs
-
-
-@dataclass(frozen=True)
-class BcuOutputs:
-    """What the BCU commands in one cycle, plus debug signals worth recording."""
-
-    valve_cmd: I4
-    motor_torque_request_nm: float  # shaft, + drives, - regen
-    request_mode: int  # 0 none, 1 regen blend, 2 ABS
-    abs_active: B4
-    fallback_active: bool
-    fault_mcu: bool
-    fault_vcu: bool
-    fault_sensor_mask: int  # bit i = wheel i (fl, fr, rl, rr) excluded
-    strategy: str  # the strategy in effect this cycle (friction_only in fallback)
-    v_ref_mps: float
-    mass_estimate_kg: float
-    slip: F4
-    wheel_accel_mps2: F4
-    t_steady_nm: F4
-    t_dyna_nm: F4
-    pressure_target_pa: F4
-    # the ABS warning signal (stages/warning.py); lit unless the warning stage says otherwise
-    abs_warning_lamp: bool = True
-    fault_modulator_mask: int = 0  # bit i = wheel i: chamber pressure does not follow its valve
-
-
-@dataclass(frozen=True)
-class BcuState:
-    """The BCU's memory between cycles (all of it: nothing hidden elsewhere), one part per
-    stage."""
-
-    estimator: EstimatorState = field(default_factory=EstimatorState)
-    supervisor: SupervisorState = field(default_factory=SupervisorState)
-    control: ControlMemory = field(default_factory=ControlMemory)
-    valves: tuple[ValveState, ...] = (ValveState(),) * N_WHEELS
-    warning: warning.WarningState = field(default_factory=warning.WarningState)
-    cycles: int = 0
 
 
 def initial_state(params: BcuParams) -> BcuState:

@@ -21,8 +21,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ebus_bcu.bcu import BcuInputs, BcuOutputs, BcuState, initial_state, step
+from ebus_bcu.bcu import initial_state, step
 from ebus_bcu.params import BcuParams
+from ebus_bcu.records import BcuInputs, BcuOutputs, BcuState
 
 #: Burckhardt coefficients (c1, c2, c3) of mu(s) = c1 (1 - exp(-c2 s)) - c3 s (Burckhardt 1993, as
 #: tabulated by Kiencke and Nielsen, Automotive Control Systems).

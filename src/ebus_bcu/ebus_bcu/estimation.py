@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from ebus_bcu.params import BcuParams
+from ebus_bcu.records import SensorHealth
 
 LEFT = (True, False, True, False)
 FRONT = (True, True, False, False)
@@ -192,19 +193,6 @@ def mass_update(
     m_raw = min(p.mass_max_kg, max(p.mass_min_kg, force / decel))
     a = p.cycle_s / (p.mass_estimation_tau_s + p.cycle_s)
     return m_prev_kg + a * (m_raw - m_prev_kg)
-
-
-@dataclass(frozen=True)
-class SensorHealth:
-    """Plausibility bookkeeping of one wheel-speed sensor."""
-
-    excluded: bool = False
-    excluded_s: float = 0.0  # time since the exclusion (0 while not excluded)
-    overspeed_cycles: int = 0
-    frozen_cycles: int = 0
-    frozen_ref_mps: float = 0.0
-    zero_s: float = 0.0
-    since_deep_s: float = math.inf  # time since the reading was last deeper than the spin-up slip
 
 
 def check_sensor(

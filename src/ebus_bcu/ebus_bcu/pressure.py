@@ -26,9 +26,9 @@ was (plant pneumatics.py), so a shorter pulse would do nothing while the predict
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from ebus_bcu.records import ValveState
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 
 if TYPE_CHECKING:
@@ -37,17 +37,6 @@ if TYPE_CHECKING:
 CRITICAL_RATIO = 0.528  # critical pressure ratio of air (gamma = 1.4)
 # a pulse fires once the error is half its step: the state nearest the target after the pulse
 NEAREST_STATE_RATIO = 0.5
-
-
-@dataclass(frozen=True)
-class ValveState:
-    """Last valve command of one wheel, how long it has been kept (s), and the commands sent in
-    the last cycles, newest first (``sent[0]`` is ``cmd``; as many as still act within
-    ``valve_latency_s``, at least one)."""
-
-    cmd: int = VALVE_INFLATE
-    held_s: float = 0.0
-    sent: tuple[int, ...] = (VALVE_INFLATE,)
 
 
 def commands_in_transit(p: BcuParams) -> int:

@@ -18,20 +18,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ebus_bcu import estimation as est
-from ebus_bcu.pressure import (
-    VALVE_EXHAUST,
-    VALVE_HOLD,
-    VALVE_INFLATE,
-    ValveState,
-    command,
-    valve_for_target,
-)
-from ebus_bcu.strategies.base import B4, F4, N_WHEELS, PRESSURE_REACHED_PA, clip, lowpass
+from ebus_bcu.pressure import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE, command, valve_for_target
+from ebus_bcu.records import B4, F4, N_WHEELS, ValveState
+from ebus_bcu.strategies.base import PRESSURE_REACHED_PA, clip, lowpass
 
 if TYPE_CHECKING:
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import BcuInputs, Estimate, Supervision
-    from ebus_bcu.strategies.base import Command
+    from ebus_bcu.records import BcuInputs, Command, Estimate, Supervision
 
 
 LEFT = (0, 2)  # fl, rl

@@ -23,12 +23,12 @@ slowing down).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from ebus_bcu import estimation as est
 from ebus_bcu.phase_plane import effective_rate_1_s, phase_plane_torque
-from ebus_bcu.records import B4, F4, N_WHEELS, REAR, Estimate
+from ebus_bcu.records import B4, F4, N_WHEELS, REAR, Estimate, EstimatorState
 from ebus_bcu.strategies.base import rear_wheel_torque_nm
 
 if TYPE_CHECKING:
@@ -38,26 +38,8 @@ if TYPE_CHECKING:
     from ebus_bcu.records import BcuInputs
 
 
-def _f4(v: float = 0.0) -> F4:
-    return (v, v, v, v)
-
-
 #: Stamps closer than this to the nominal cycle count as one nominal cycle [s] (float noise).
 SAMPLE_TOLERANCE_S = 1e-6
-
-
-@dataclass(frozen=True)
-class EstimatorState:
-    """The estimator's memory between cycles."""
-
-    initialised: bool = False
-    v_ref_mps: float = 0.0
-    accel_offset_mps2: float = 0.0  # estimated accelerometer offset (mounting, slope)
-    mass_kg: float = 0.0
-    omega_prev_rad_s: F4 = field(default_factory=_f4)
-    wheel_accel_mps2: F4 = field(default_factory=_f4)  # each wheel's own (filtered) sensor
-    sensors: tuple[est.SensorHealth, ...] = (est.SensorHealth(),) * N_WHEELS
-    t_s: float = 0.0  # time stamp of the sample this state was last updated with
 
 
 def sample_interval_s(state: EstimatorState, t_s: float, p: BcuParams) -> float:

@@ -17,10 +17,9 @@ Shaft torque sign: + drives, - regenerative braking.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ebus_bcu.records import Supervision
+from ebus_bcu.records import Supervision, SupervisorState
 from ebus_bcu.strategies.no_abs import NoAbs
 from ebus_bcu.strategy_names import FALLBACK_STRATEGY
 
@@ -29,16 +28,6 @@ if TYPE_CHECKING:
     from ebus_bcu.records import BcuInputs
 
 MCU_REQUEST_FAULT_BITS = 0b0111  # FaultFlags bit0 timeout, bit1 E2E, bit2 out of range
-
-
-@dataclass(frozen=True)
-class SupervisorState:
-    """The supervisor's memory between cycles."""
-
-    fallback: bool = False
-    mcu_ok_s: float = 0.0  # time the links have been valid without a break
-    links_seen: bool = False  # MCU and VCU were valid at least once (start-up is not a fault)
-    entries: int = 0  # times the fallback began after start-up
 
 
 def shaft_limits(inp: BcuInputs, regen_ok: bool) -> tuple[float, float]:

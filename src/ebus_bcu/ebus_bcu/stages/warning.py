@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from ebus_bcu.pressure import commands_in_transit, min_pulse_s, predicted_pressure_pa
-from ebus_bcu.strategies.base import B4, F4, N_WHEELS
+from ebus_bcu.records import N_WHEELS, WarningState
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD
 
 if TYPE_CHECKING:
@@ -35,22 +35,6 @@ if TYPE_CHECKING:
 #: The power-up modulator cycle: (wheel, valve command) steps, one after the other.
 VALVE_CYCLE = tuple((w, c) for w in range(N_WHEELS) for c in (VALVE_HOLD, VALVE_EXHAUST))
 _EPS_S = 1e-9  # time comparisons of sums of cycles
-
-
-@dataclass(frozen=True)
-class WarningState:
-    """The warning stage's memory between cycles."""
-
-    sensors_ok_s: float = 0.0  # time every wheel-speed sensor has given a plausible signal
-    cycle_step: int = 0  # next step of VALVE_CYCLE; len(VALVE_CYCLE) once the cycle is complete
-    cycle_step_s: float = 0.0  # time the present step has been commanded
-    checked: bool = False  # the self-check has passed
-    latched: bool = False  # a fault was seen since power-up
-    mismatch_s: F4 = (0.0, 0.0, 0.0, 0.0)  # time each chamber has not followed its command
-    modulator_fault: B4 = (False, False, False, False)
-    pressure_prev_pa: F4 | None = None  # last cycle's chamber pressure samples
-    supply_prev_pa: float = 0.0  # last cycle's foot-valve pressure sample
-    sent: tuple[tuple[int, ...], ...] = ((),) * N_WHEELS  # commands sent per wheel, newest first
 
 
 @dataclass(frozen=True)

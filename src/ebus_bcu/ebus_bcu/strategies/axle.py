@@ -28,14 +28,14 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import FRONT, REAR
+from ebus_bcu.records import FRONT, REAR
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.strategies.base import B4, ControlMemory
+    from ebus_bcu.records import B4, ControlMemory
 
 
 def gma_allowance_nm(

@@ -21,7 +21,6 @@ params.py can import the registry's names.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 # the wheel tuples and indices, re-exported: every strategy module takes them from here
@@ -31,52 +30,9 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import BcuInputs, Estimate, Supervision
+    from ebus_bcu.records import BcuInputs, Command, ControlMemory, Estimate, Supervision
 
-REQUEST_NONE, REQUEST_REGEN_BLEND, REQUEST_ABS = 0, 1, 2  # BCU_MotorTorqueRequest.RequestMode
 PRESSURE_REACHED_PA = 10e3  # a pressure within this of the foot valve counts as "at supply"
-
-
-@dataclass(frozen=True)
-class ControlMemory:
-    """What the strategies remember between cycles (torques N m at the wheel, braking positive).
-
-    ``abs_active`` is the flag as published (after actuation: a wheel without its sensor takes
-    its axle partner's); ``motor_request_nm`` the shaft request sent last cycle.
-    """
-
-    abs_active: B4 = (False, False, False, False)
-    abs_exit_s: F4 = (0.0, 0.0, 0.0, 0.0)  # phase-plane strategies: time below the exit bound
-    rb_phase: I4 = (0, 0, 0, 0)  # rule-based ABS phase (rule_based.RB_*)
-    rb_timer_s: F4 = (0.0, 0.0, 0.0, 0.0)
-    t_steady_filt_nm: F4 = (0.0, 0.0, 0.0, 0.0)  # low-passed T_steady (the pneumatic target)
-    dyna_bias_nm: F4 = (0.0, 0.0, 0.0, 0.0)  # proposed_plus: T_dyna learnt into the target
-    motor_request_nm: float = 0.0  # shaft, + drives, - regen
-    regen_inhibit: bool = False  # friction_only: no regen until the pedal is released
-    pid_integral: float = 0.0  # regen_only slip PID (slip s)
-    pid_prev_error: float = 0.0
-    gma_s: float = 0.0  # time since a front wheel entered ABS (yaw-moment build-up delay)
-    regen_only_entry_wheel_nm: float = 0.0  # per rear wheel regen share frozen at ABS entry
-    # the actuation stage's: each wheel's axle partner's pneumatic torque, low-passed (what a
-    # wheel without its sensor follows)
-    partner_torque_nm: F4 = (0.0, 0.0, 0.0, 0.0)
-    unseen_error_pa_s: F4 = (0.0, 0.0, 0.0, 0.0)  # a wheel without its sensor: pressure error
-
-
-@dataclass(frozen=True)
-class Command:
-    """One strategy's output for one cycle.
-
-    Per wheel, ``valve_override`` (a direct valve command: rule-based phases, pass-through)
-    wins; otherwise the chamber tracks ``torque_target_nm`` (pneumatic torque at the wheel,
-    braking positive; None = the driver's demand). ``motor_request_nm`` is the shaft torque
-    (+ drives, - regen) before the actuation stage's final clip to the supervision's limits.
-    """
-
-    torque_target_nm: tuple[float | None, ...]
-    valve_override: tuple[int | None, ...]
-    motor_request_nm: float
-    request_mode: int
 
 
 @runtime_checkable

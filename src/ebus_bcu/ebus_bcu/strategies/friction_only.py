@@ -12,8 +12,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.axle import cap_rule_based, gma_allowance_nm, rear_allowance_nm
-from ebus_bcu.strategies.base import (
+from ebus_bcu.records import (
     FRONT,
     N_WHEELS,
     REAR,
@@ -21,11 +20,9 @@ from ebus_bcu.strategies.base import (
     REQUEST_REGEN_BLEND,
     Command,
     ControlMemory,
-    clip,
-    ramp,
-    rear_wheel_torque_nm,
-    series_blend_ramp_nm,
 )
+from ebus_bcu.strategies.axle import cap_rule_based, gma_allowance_nm, rear_allowance_nm
+from ebus_bcu.strategies.base import clip, ramp, rear_wheel_torque_nm, series_blend_ramp_nm
 from ebus_bcu.strategies.rule_based import rule_based_wheels
 
 if TYPE_CHECKING:

@@ -20,8 +20,7 @@ if TYPE_CHECKING:
     from collections.abc import Iterable
 
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import Estimate
-    from ebus_bcu.strategies.base import ControlMemory
+    from ebus_bcu.records import ControlMemory, Estimate
 
 
 def phase_plane_wheels(

@@ -13,8 +13,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.axle import gma_allowance_nm, limit_pair, rear_allowance_nm
-from ebus_bcu.strategies.base import (
+from ebus_bcu.records import (
     FRONT,
     N_WHEELS,
     REAR,
@@ -23,6 +22,9 @@ from ebus_bcu.strategies.base import (
     REQUEST_REGEN_BLEND,
     Command,
     ControlMemory,
+)
+from ebus_bcu.strategies.axle import gma_allowance_nm, limit_pair, rear_allowance_nm
+from ebus_bcu.strategies.base import (
     clip,
     mean_t_dyna_nm,
     rear_wheel_torque_nm,

@@ -30,13 +30,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import REAR, clip, mean_t_dyna_nm, rear_wheel_torque_nm
+from ebus_bcu.records import REAR
+from ebus_bcu.strategies.base import clip, mean_t_dyna_nm, rear_wheel_torque_nm
 from ebus_bcu.strategies.proposed import Proposed
 
 if TYPE_CHECKING:
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import Estimate, Supervision
-    from ebus_bcu.strategies.base import ControlMemory
+    from ebus_bcu.records import ControlMemory, Estimate, Supervision
 
 
 def rear_steady_nm(i: int, est: Estimate, memory: ControlMemory) -> float:

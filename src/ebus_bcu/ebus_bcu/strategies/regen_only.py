@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import (
+from ebus_bcu.records import (
     FRONT,
     N_WHEELS,
     REAR,
@@ -21,6 +21,8 @@ from ebus_bcu.strategies.base import (
     REQUEST_REGEN_BLEND,
     Command,
     ControlMemory,
+)
+from ebus_bcu.strategies.base import (
     clip,
     rear_wheel_torque_nm,
     series_blend_ramp_nm,

@@ -17,8 +17,7 @@ if TYPE_CHECKING:
     from collections.abc import Iterable
 
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import BcuInputs, Estimate
-    from ebus_bcu.strategies.base import ControlMemory
+    from ebus_bcu.records import BcuInputs, ControlMemory, Estimate
 
 RB_NORMAL, RB_HOLD, RB_RELEASE, RB_HOLD_ACCEL, RB_REAPPLY = 0, 1, 2, 3, 4
 
