@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ebus_bcu import estimation as est
 from ebus_bcu.bcu import initial_state, step
 from ebus_bcu.design_model import BusConfig, simulate_stop
+from ebus_bcu.laws import estimation as est
+from ebus_bcu.laws.common import lowpass
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.records import BcuInputs, SensorHealth
-from ebus_bcu.strategies.base import lowpass
 from helpers.params import REALISTIC_SENSOR_NOISE
 
 P = load_bcu_params()

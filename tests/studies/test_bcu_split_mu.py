@@ -1,4 +1,4 @@
-"""Left/right regulation of the axles (strategies/axle.py: yaw-moment build-up on the front,
+"""Left/right regulation of the axles (laws/axle.py: yaw-moment build-up on the front,
 modified individual regulation on the rear) on split mu, on the full plant (batch engine: the
 graph's numbers): the yaw moment builds slowly enough for the driver, braking stays above R13's
 floor, and uniform roads are not worse off."""
@@ -55,11 +55,11 @@ def test_axle_regulation_costs_a_uniform_road_nothing(bus, strategy):
         assert a.metrics["stopping_distance_m"] <= 1.01 * b.metrics["stopping_distance_m"]
 
 
-# --- the axle regulation's own rules (strategies/axle.py), closed form ------------------------
+# --- the axle regulation's own rules (laws/axle.py), closed form ------------------------
 
 
 def test_limit_pair_holds_the_higher_wheel_to_the_lower_plus_the_allowance():
-    from ebus_bcu.strategies.axle import limit_pair
+    from ebus_bcu.laws.axle import limit_pair
 
     assert limit_pair(9000.0, 2000.0, 1000.0) == (3000.0, 2000.0)
     assert limit_pair(2000.0, 9000.0, 0.0) == (2000.0, 2000.0)  # select-low
@@ -67,9 +67,9 @@ def test_limit_pair_holds_the_higher_wheel_to_the_lower_plus_the_allowance():
 
 
 def test_gma_allowance_grows_at_its_rate_up_to_its_maximum_and_restarts():
+    from ebus_bcu.laws.axle import gma_allowance_nm, rear_allowance_nm
     from ebus_bcu.params import load_bcu_params
     from ebus_bcu.records import ControlMemory
-    from ebus_bcu.strategies.axle import gma_allowance_nm, rear_allowance_nm
 
     p = load_bcu_params()
     front_abs, none = (True, False, False, False), (False,) * 4
@@ -110,7 +110,7 @@ CAP_NM = 2000.0 * (1.0 + TOLERANCE) + 1000.0
 def test_rule_based_cap(override, target, measured_high, want):
     """The lower wheel at 2000 N m, the allowance 1000 N m: the cap is 2000 N m widened by the
     brakes' tolerance (10 %) plus the allowance, 3200 N m."""
-    from ebus_bcu.strategies.axle import cap_rule_based
+    from ebus_bcu.laws.axle import cap_rule_based
     from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 
     valve = {"inflate": VALVE_INFLATE, "hold": VALVE_HOLD, "exhaust": VALVE_EXHAUST, None: None}

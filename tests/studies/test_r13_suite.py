@@ -38,7 +38,7 @@ KNOWN_FAILURES: dict[str, set[tuple[str, str]]] = {
     "proposed_plus": set(),
     "regen_only": {
         # its rear ABS is the motor's PID and its front the rule-based law without the axle
-        # regulation (strategies/axle.py): split mu still turns it. (4.1 passes since the
+        # regulation (laws/axle.py): split mu still turns it. (4.1 passes since the
         # sensor check knows the open differential: docs/CONTROL.md.)
         (
             "5.3.7",

@@ -1,5 +1,5 @@
 """ABS entry on the deceleration criterion needs a speed deficit as well as a slip
-(`ebus_bcu.strategies.base.decel_entry_slip`): the wheel-speed sensors' noise is a speed, so
+(`ebus_bcu.laws.common.decel_entry_slip`): the wheel-speed sensors' noise is a speed, so
 at low speed its slip alone met the 0.05 of ``abs_entry_min_slip``, and the differentiated
 speed's noise the deceleration margin, and a normal stop entered ABS below 6 m/s."""
 
@@ -9,11 +9,11 @@ from dataclasses import replace
 
 import pytest
 
+from ebus_bcu.laws.common import decel_entry_slip
+from ebus_bcu.laws.phase_plane_abs import phase_plane_wheels
+from ebus_bcu.laws.rule_based import RB_HOLD, RB_NORMAL, RB_RELEASE, rule_based_abs
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.records import ControlMemory
-from ebus_bcu.strategies.base import decel_entry_slip
-from ebus_bcu.strategies.phase_plane_abs import phase_plane_wheels
-from ebus_bcu.strategies.rule_based import RB_HOLD, RB_NORMAL, RB_RELEASE, rule_based_abs
 from helpers.bcu_records import estimate
 
 P = load_bcu_params(overrides={"strategy": "proposed"})

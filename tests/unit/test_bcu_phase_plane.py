@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ebus_bcu.design_model import mu_burckhardt, peak_slip, quarter_derivatives
-from ebus_bcu.phase_plane import (
+from ebus_bcu.laws.phase_plane import (
     dyna_torque_nm,
     effective_rate_1_s,
     phase_plane_torque,

@@ -9,9 +9,9 @@ from dataclasses import replace
 
 import pytest
 
+from ebus_bcu.laws.common import rear_wheel_torque_nm
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.records import BcuInputs
-from ebus_bcu.strategies.base import rear_wheel_torque_nm
 from ebus_bcu.strategies.proposed_plus import ProposedPlus, motor_share_nm
 from helpers.bcu_records import REAR_ABS, estimate, memory, supervision
 

@@ -12,9 +12,10 @@ import pytest
 from ebus_bcu import params as bcu_params
 from ebus_bcu import strategies
 from ebus_bcu.bcu import initial_state, step
+from ebus_bcu.laws.common import rear_wheel_torque_nm, shaft_torque_nm
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.records import REQUEST_ABS, BcuInputs, Command, ControlMemory
-from ebus_bcu.strategies.base import Strategy, rear_wheel_torque_nm, shaft_torque_nm
+from ebus_bcu.strategies.base import Strategy
 from ebus_msgs_py.can import load_database
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_INFLATE
 

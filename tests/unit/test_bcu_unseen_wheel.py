@@ -12,12 +12,12 @@ from dataclasses import replace
 
 import pytest
 
-from ebus_bcu import estimation as est
+from ebus_bcu.laws import estimation as est
+from ebus_bcu.laws.phase_plane_abs import phase_plane_wheels
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.pressure import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 from ebus_bcu.records import ControlMemory, SensorHealth, ValveState
 from ebus_bcu.stages.actuate import dithered_valve, unseen_wheel_torque_nm
-from ebus_bcu.strategies.phase_plane_abs import phase_plane_wheels
 from ebus_bcu.strategies.proposed_plus import motor_share_nm
 from helpers.bcu_records import REAR_ABS, estimate, memory, supervision
 

@@ -520,7 +520,7 @@ def test_a_normal_regen_stop_is_no_abs_activity(strategy):
     (at 5 km/h the half-shafts ring at the hand-over, the slip swinging +-0.05, 0.33 slip_opt,
     in friction_only's rear wheels: slip there is ill-conditioned, it judges nothing), and the BCU
     does not enter ABS either (below 6 m/s the wheel-speed noise alone once met its
-    deceleration criterion: `ebus_bcu.strategies.base.decel_entry_slip`)."""
+    deceleration criterion: `ebus_bcu.laws.common.decel_entry_slip`)."""
     scenario, _ = load("normal_regen_stop_50_laden")
     m = run_batch(scenario, strategy).metrics
     assert m["abs_active_s"] == 0.0

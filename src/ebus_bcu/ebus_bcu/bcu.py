@@ -12,9 +12,11 @@ each a pure function of its own state and the cycle's inputs:
 4. ``stages/actuate.py``: valve states, the excluded-sensor select-low, the final motor clip.
 5. ``stages/warning.py``: the ABS warning signal (UN R13 Annex 13 para 4.1).
 
-The strategies and the normal-braking regen blend are described in docs/CONTROL.md.
+The records they pass and remember are in records.py, the laws they apply (phase plane,
+rule-based ABS, axle regulation, the estimator's formulas) in ``laws/``. The strategies and the
+normal-braking regen blend are described in docs/CONTROL.md.
 
-Conventions (strategies/base.py, once for all stages): wheel order fl, fr, rl, rr; wheel brake
+Conventions (records.py, once for all stages): wheel order fl, fr, rl, rr; wheel brake
 torque positive = braking; motor shaft torque positive = driving, negative = regenerative
 braking; slip positive in braking; pressures gauge. The motor acts on the rear wheels through an
 open differential: a shaft torque T gives -T i / 2 of braking torque at each rear wheel.
@@ -25,6 +27,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ebus_bcu import strategies
+from ebus_bcu.laws.common import clip
 from ebus_bcu.params import BcuParams
 from ebus_bcu.pressure import command
 from ebus_bcu.records import REQUEST_NONE, BcuInputs, BcuOutputs, BcuState, EstimatorState
@@ -33,7 +36,6 @@ from ebus_bcu.stages.actuate import actuate
 from ebus_bcu.stages.estimate import estimate
 from ebus_bcu.stages.supervise import supervise
 from ebus_bcu.strategies import STRATEGY_CODE
-from ebus_bcu.strategies.base import clip
 from ebus_bcu.strategies.no_abs import NoAbs
 
 

@@ -279,7 +279,7 @@ class BcuParams(E2EReceiveParams):
     bias_adapt_tau_s: float = _p(
         "time constant of the adaptive de-bias of T_steady (0 = off)", 0.0, 10.0
     )
-    # --- left/right regulation of the axles (every ABS strategy; strategies/axle.py)
+    # --- left/right regulation of the axles (every ABS strategy; laws/axle.py)
     gma_rate_nm_per_s: float = _p(
         "rate at which the front left/right brake torque difference may grow once a front "
         "wheel is in ABS (yaw-moment build-up; 0 = off)",

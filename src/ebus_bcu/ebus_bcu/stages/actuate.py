@@ -17,10 +17,10 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ebus_bcu import estimation as est
+from ebus_bcu.laws import estimation as est
+from ebus_bcu.laws.common import PRESSURE_REACHED_PA, clip, lowpass
 from ebus_bcu.pressure import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE, command, valve_for_target
 from ebus_bcu.records import B4, F4, N_WHEELS, ValveState
-from ebus_bcu.strategies.base import PRESSURE_REACHED_PA, clip, lowpass
 
 if TYPE_CHECKING:
     from ebus_bcu.params import BcuParams

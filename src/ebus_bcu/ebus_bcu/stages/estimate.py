@@ -1,9 +1,9 @@
 """Estimation stage of the BCU step: what the BCU can know about the motion this cycle.
 
-Composes estimation.py's functions: reference speed and accelerometer offset, wheel slip and
+Composes the estimator formulas (laws/estimation.py): reference speed and accelerometer offset, wheel slip and
 acceleration, sensor plausibility (an excluded wheel takes its axle partner's slip and
 acceleration), the online mass estimate, and the phase-plane terms T_steady and T_dyna of every
-wheel (phase_plane.py) with F_x from ``fx_estimator``:
+wheel (laws/phase_plane.py) with F_x from ``fx_estimator``:
 
 - ``load``: F_x,i = m_hat * a * (dynamic load share of wheel i), m_hat an online mass estimate
   from the braking force balance. It is the axle-average force, not the wheel's own: a wheel
@@ -17,7 +17,7 @@ wheel (phase_plane.py) with F_x from ``fx_estimator``:
   way the design model assumes, and the slip follows lambda* on every surface and load
   (measured epsilon 0.99-1.02, slip RMS 0.02-0.08, no lock).
 
-Signs as in strategies/base.py (brake torque positive = braking, accelerations negative when
+Signs as in records.py (brake torque positive = braking, accelerations negative when
 slowing down).
 """
 
@@ -26,10 +26,10 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu import estimation as est
-from ebus_bcu.phase_plane import effective_rate_1_s, phase_plane_torque
+from ebus_bcu.laws import estimation as est
+from ebus_bcu.laws.common import rear_wheel_torque_nm
+from ebus_bcu.laws.phase_plane import effective_rate_1_s, phase_plane_torque
 from ebus_bcu.records import B4, F4, N_WHEELS, REAR, Estimate, EstimatorState
-from ebus_bcu.strategies.base import rear_wheel_torque_nm
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -77,7 +77,7 @@ def estimate(
         )
     supply = inp.foot_valve_pressure_pa
     braking = supply > p.braking_pressure_pa
-    # the accelerometer less its offset as learnt while rolling freely (estimation.py)
+    # the accelerometer less its offset as learnt while rolling freely (laws/estimation.py)
     ax = inp.accel_x_mps2 - state.accel_offset_mps2
     prev_ground = est.wheel_ground_speeds_mps(state.omega_prev_rad_s, inp.yaw_rate_rad_s, p)
     accel = tuple(
@@ -147,7 +147,7 @@ def motor_axle_mean_mps(
     i: int, ground_mps: Sequence[float], usable: Sequence[bool]
 ) -> float | None:
     """Mean ground speed of wheel i's axle when it is the motor's (rear, open differential)
-    and the partner's sensor is usable, else None (`ebus_bcu.estimation.check_sensor`)."""
+    and the partner's sensor is usable, else None (`ebus_bcu.laws.estimation.check_sensor`)."""
     if i not in REAR or not usable[est.AXLE_PARTNER[i]]:
         return None
     return (ground_mps[REAR[0]] + ground_mps[REAR[1]]) / 2.0

@@ -12,6 +12,9 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+from ebus_bcu.laws.axle import cap_rule_based, gma_allowance_nm, rear_allowance_nm
+from ebus_bcu.laws.common import clip, ramp, rear_wheel_torque_nm
+from ebus_bcu.laws.rule_based import rule_based_wheels
 from ebus_bcu.records import (
     FRONT,
     N_WHEELS,
@@ -21,9 +24,7 @@ from ebus_bcu.records import (
     Command,
     ControlMemory,
 )
-from ebus_bcu.strategies.axle import cap_rule_based, gma_allowance_nm, rear_allowance_nm
-from ebus_bcu.strategies.base import clip, ramp, rear_wheel_torque_nm, series_blend_ramp_nm
-from ebus_bcu.strategies.rule_based import rule_based_wheels
+from ebus_bcu.strategies.base import series_blend_ramp_nm
 
 if TYPE_CHECKING:
     from ebus_bcu.params import BcuParams

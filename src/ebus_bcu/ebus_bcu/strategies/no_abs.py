@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+from ebus_bcu.laws.rule_based import RB_NORMAL
 from ebus_bcu.records import N_WHEELS, REQUEST_NONE, Command, ControlMemory
-from ebus_bcu.strategies.rule_based import RB_NORMAL
 from ebus_msgs_py.constants import VALVE_INFLATE
 
 if TYPE_CHECKING:

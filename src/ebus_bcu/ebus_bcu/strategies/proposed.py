@@ -13,6 +13,9 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+from ebus_bcu.laws.axle import gma_allowance_nm, limit_pair, rear_allowance_nm
+from ebus_bcu.laws.common import clip, rear_wheel_torque_nm, shaft_torque_nm
+from ebus_bcu.laws.phase_plane_abs import phase_plane_target_nm, phase_plane_wheels
 from ebus_bcu.records import (
     FRONT,
     N_WHEELS,
@@ -23,15 +26,7 @@ from ebus_bcu.records import (
     Command,
     ControlMemory,
 )
-from ebus_bcu.strategies.axle import gma_allowance_nm, limit_pair, rear_allowance_nm
-from ebus_bcu.strategies.base import (
-    clip,
-    mean_t_dyna_nm,
-    rear_wheel_torque_nm,
-    series_blend_ramp_nm,
-    shaft_torque_nm,
-)
-from ebus_bcu.strategies.phase_plane_abs import phase_plane_target_nm, phase_plane_wheels
+from ebus_bcu.strategies.base import mean_t_dyna_nm, series_blend_ramp_nm
 
 if TYPE_CHECKING:
     from ebus_bcu.params import BcuParams

@@ -23,15 +23,16 @@ hold the unseen wheel below its partner with its valve.
 (b) **Adaptive de-bias:** the low-passed T_dyna of each wheel (``bias_adapt_tau_s``) is moved
 into its steady target, so an overestimated T_steady (mass, load share, lagging pneumatic) no
 longer leaves T_dyna negative on average; held while the target is outside the brakes' range
-(phase_plane_abs.bias_saturated).
+(laws/phase_plane_abs.bias_saturated).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from ebus_bcu.laws.common import clip, rear_wheel_torque_nm
 from ebus_bcu.records import REAR
-from ebus_bcu.strategies.base import clip, mean_t_dyna_nm, rear_wheel_torque_nm
+from ebus_bcu.strategies.base import mean_t_dyna_nm
 from ebus_bcu.strategies.proposed import Proposed
 
 if TYPE_CHECKING:

@@ -1,6 +1,6 @@
 """``regen_only``: rear ABS by the motor alone, the approach the paper cites as limited.
 
-Rear: phase-plane entry/exit (phase_plane_abs.py); in ABS a PID on the higher rear slip
+Rear: phase-plane entry/exit (laws/phase_plane_abs.py); in ABS a PID on the higher rear slip
 (conditional integration against windup) around the regen share frozen at ABS entry; the rear
 friction brake keeps the driver demand minus that share, unmodulated; a lock guard vents a rear
 chamber only above ``rb_lock_slip`` (the legal safety net) until the slip is below half of it.
@@ -12,6 +12,9 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+from ebus_bcu.laws.common import clip, rear_wheel_torque_nm, shaft_torque_nm
+from ebus_bcu.laws.phase_plane_abs import phase_plane_wheels
+from ebus_bcu.laws.rule_based import RB_NORMAL, RB_RELEASE, rule_based_wheels
 from ebus_bcu.records import (
     FRONT,
     N_WHEELS,
@@ -22,14 +25,7 @@ from ebus_bcu.records import (
     Command,
     ControlMemory,
 )
-from ebus_bcu.strategies.base import (
-    clip,
-    rear_wheel_torque_nm,
-    series_blend_ramp_nm,
-    shaft_torque_nm,
-)
-from ebus_bcu.strategies.phase_plane_abs import phase_plane_wheels
-from ebus_bcu.strategies.rule_based import RB_NORMAL, RB_RELEASE, rule_based_wheels
+from ebus_bcu.strategies.base import series_blend_ramp_nm
 from ebus_msgs_py.constants import VALVE_EXHAUST
 
 if TYPE_CHECKING:

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import decel_entry_slip, lowpass
+from ebus_bcu.laws.common import decel_entry_slip, lowpass
 
 if TYPE_CHECKING:
     from collections.abc import Iterable

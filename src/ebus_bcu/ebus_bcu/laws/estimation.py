@@ -12,11 +12,15 @@ m/s^2 (negative when the wheel slows down).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
-from ebus_bcu.params import BcuParams
 from ebus_bcu.records import SensorHealth
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from ebus_bcu.params import BcuParams
 
 LEFT = (True, False, True, False)
 FRONT = (True, True, False, False)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import PRESSURE_REACHED_PA, decel_entry_slip
+from ebus_bcu.laws.common import PRESSURE_REACHED_PA, decel_entry_slip
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 
 if TYPE_CHECKING:
@@ -39,7 +39,7 @@ def rule_based_abs(
     Returns (phase, timer, valve command or None = no ABS: follow the normal pressure target).
     The -a threshold is relative to the body: the wheel decelerates by more than
     ``rb_decel_margin_mps2`` beyond the vehicle, with a slip above ``decel_slip`` (the caller's
-    `ebus_bcu.strategies.base.decel_entry_slip`).
+    `ebus_bcu.laws.common.decel_entry_slip`).
     """
     dt = p.cycle_s
     if not enabled:
