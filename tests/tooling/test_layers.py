@@ -240,6 +240,81 @@ def test_a_planted_cycle_is_found_and_told(tmp_path: Path, monkeypatch) -> None:
     assert told[0].split("  [")[0].endswith(f":3) -> {a}"), told
 
 
+# --- inside ebus_bcu: its rooms (docs/ARCHITECTURE.md, "Layers") ---------------------------------
+BCU = "ebus_bcu"
+#: the step's entry points, the only modules of ebus_bcu that import ebus_bcu.bcu
+BCU_STEP_USERS = {"ebus_bcu.app", "ebus_bcu.design_model"}
+#: what may be imported from ebus_bcu.bcu anywhere (its records live in ebus_bcu.records)
+BCU_STEP_NAMES = {"step", "initial_state", "frame_signals"}
+#: what the laws may import of ebus_bcu besides the laws themselves
+LAW_MAY_IMPORT = {"ebus_bcu", "ebus_bcu.records", "ebus_bcu.params", "ebus_bcu.strategy_names"}
+
+
+def _in(module: str, prefix: str) -> bool:
+    return module == prefix or module.startswith(prefix + ".")
+
+
+def test_the_bcu_records_are_a_leaf() -> None:
+    bad = [
+        f"{_where('ebus_bcu.records', line)} imports {t}"
+        for t, line in imports_of("ebus_bcu.records")
+        if _in(t, BCU) and t != BCU
+    ]
+    assert not bad, "ebus_bcu.records imports ebus_bcu:\n" + "\n".join(bad)
+
+
+def test_the_laws_import_no_strategy_stage_or_step() -> None:
+    bad = [
+        f"{_where(m, line)} imports {t}"
+        for m in MODULES
+        if _in(m, "ebus_bcu.laws")
+        for t, line in imports_of(m)
+        if _in(t, BCU) and t not in LAW_MAY_IMPORT and not _in(t, "ebus_bcu.laws")
+    ]
+    assert not bad, "a law imports above its room:\n" + "\n".join(bad)
+
+
+def test_the_strategies_import_no_stage_or_step() -> None:
+    above = ("ebus_bcu.stages", "ebus_bcu.bcu", "ebus_bcu.app", "ebus_bcu.design_model")
+    bad = [
+        f"{_where(m, line)} imports {t}"
+        for m in MODULES
+        if _in(m, "ebus_bcu.strategies")
+        for t, line in imports_of(m)
+        if any(_in(t, a) for a in above)
+    ]
+    assert not bad, "a strategy imports above its room:\n" + "\n".join(bad)
+
+
+def _names_from_bcu_step(path: Path) -> list[tuple[int, str]]:
+    """(line, name) of every ``from ebus_bcu.bcu import name`` (or relative) in ``path``."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.ImportFrom) and node.module is not None:
+            target = node.module if not node.level else "." * node.level + node.module
+            if target in ("ebus_bcu.bcu", ".bcu") or target.endswith("ebus_bcu.bcu"):
+                out += [(node.lineno, a.name) for a in node.names]
+    return out
+
+
+def test_only_the_step_s_entry_points_import_it_and_only_for_the_step() -> None:
+    bad = [
+        f"{_where(m, line)} imports ebus_bcu.bcu"
+        for m in MODULES
+        if _in(m, BCU) and m not in BCU_STEP_USERS
+        for t, line in imports_of(m)
+        if t == "ebus_bcu.bcu"
+    ]
+    files = [*MODULES.values(), *ROOT.glob("tests/**/*.py"), *ROOT.glob("scripts/*.py")]
+    for f in sorted(set(files)):
+        for line, name in _names_from_bcu_step(f):
+            if name not in BCU_STEP_NAMES:
+                bad.append(
+                    f"{f.relative_to(ROOT)}:{line} takes {name} from ebus_bcu.bcu (its records: ebus_bcu.records)"
+                )
+    assert not bad, "\n".join(bad)
+
+
 @pytest.mark.parametrize(
     ("source", "expected"),
     [
