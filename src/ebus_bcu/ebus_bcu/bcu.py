@@ -12,9 +12,11 @@ each a pure function of its own state and the cycle's inputs:
 4. ``stages/actuate.py``: valve states, the excluded-sensor select-low, the final motor clip.
 5. ``stages/warning.py``: the ABS warning signal (UN R13 Annex 13 para 4.1).
 
-The strategies and the normal-braking regen blend are described in docs/CONTROL.md.
+The records they pass and remember are in records.py, the laws they apply (phase plane,
+rule-based ABS, axle regulation, the estimator's formulas) in ``laws/``. The strategies and the
+normal-braking regen blend are described in docs/CONTROL.md.
 
-Conventions (strategies/base.py, once for all stages): wheel order fl, fr, rl, rr; wheel brake
+Conventions (records.py, once for all stages): wheel order fl, fr, rl, rr; wheel brake
 torque positive = braking; motor shaft torque positive = driving, negative = regenerative
 braking; slip positive in braking; pressures gauge. The motor acts on the rear wheels through an
 open differential: a shaft torque T gives -T i / 2 of braking torque at each rear wheel.
@@ -22,57 +24,19 @@ open differential: a shaft torque T gives -T i / 2 of braking torque at each rea
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 from ebus_bcu import strategies
+from ebus_bcu.laws.common import clip
 from ebus_bcu.params import BcuParams
-from ebus_bcu.pressure import ValveState, command
-from ebus_bcu.records import BcuInputs
+from ebus_bcu.pressure import command
+from ebus_bcu.records import REQUEST_NONE, BcuInputs, BcuOutputs, BcuState, EstimatorState
 from ebus_bcu.stages import warning
 from ebus_bcu.stages.actuate import actuate
-from ebus_bcu.stages.estimate import EstimatorState, estimate
-from ebus_bcu.stages.supervise import SupervisorState, supervise
+from ebus_bcu.stages.estimate import estimate
+from ebus_bcu.stages.supervise import supervise
 from ebus_bcu.strategies import STRATEGY_CODE
-from ebus_bcu.strategies.base import B4, F4, I4, N_WHEELS, REQUEST_NONE, ControlMemory, clip
 from ebus_bcu.strategies.no_abs import NoAbs
-
-
-@dataclass(frozen=True)
-class BcuOutputs:
-    """What the BCU commands in one cycle, plus debug signals worth recording."""
-
-    valve_cmd: I4
-    motor_torque_request_nm: float  # shaft, + drives, - regen
-    request_mode: int  # 0 none, 1 regen blend, 2 ABS
-    abs_active: B4
-    fallback_active: bool
-    fault_mcu: bool
-    fault_vcu: bool
-    fault_sensor_mask: int  # bit i = wheel i (fl, fr, rl, rr) excluded
-    strategy: str  # the strategy in effect this cycle (friction_only in fallback)
-    v_ref_mps: float
-    mass_estimate_kg: float
-    slip: F4
-    wheel_accel_mps2: F4
-    t_steady_nm: F4
-    t_dyna_nm: F4
-    pressure_target_pa: F4
-    # the ABS warning signal (stages/warning.py); lit unless the warning stage says otherwise
-    abs_warning_lamp: bool = True
-    fault_modulator_mask: int = 0  # bit i = wheel i: chamber pressure does not follow its valve
-
-
-@dataclass(frozen=True)
-class BcuState:
-    """The BCU's memory between cycles (all of it: nothing hidden elsewhere), one part per
-    stage."""
-
-    estimator: EstimatorState = field(default_factory=EstimatorState)
-    supervisor: SupervisorState = field(default_factory=SupervisorState)
-    control: ControlMemory = field(default_factory=ControlMemory)
-    valves: tuple[ValveState, ...] = (ValveState(),) * N_WHEELS
-    warning: warning.WarningState = field(default_factory=warning.WarningState)
-    cycles: int = 0
 
 
 def initial_state(params: BcuParams) -> BcuState:

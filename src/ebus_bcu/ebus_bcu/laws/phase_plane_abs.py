@@ -14,14 +14,13 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from ebus_bcu.strategies.base import decel_entry_slip, lowpass
+from ebus_bcu.laws.common import decel_entry_slip, lowpass
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
 
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import Estimate
-    from ebus_bcu.strategies.base import ControlMemory
+    from ebus_bcu.records import ControlMemory, Estimate
 
 
 def phase_plane_wheels(
