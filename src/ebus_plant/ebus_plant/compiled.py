@@ -14,81 +14,35 @@ is importable, unless a command prefers otherwise for a short run (``preferred``
 The compiled code is cached on disk by numba (``__pycache__``), keyed by a hash of the cycle's
 sources (``SOURCE_HASH``): a source change recompiles, a stale cache is never used. The first
 run in a fresh checkout compiles it and says so on the terminal (docs/SPEED.md states the cost).
+The switch, the compiler, the cache key and the note are every kernel's: ``ebus_msgs_py.kernels``
+(``available`` and ``preferred`` re-exported here).
 """
 
 from __future__ import annotations
 
 import collections
-import contextlib
 import dataclasses
-import hashlib
-import os
 import sys
-import threading
 import time
 import types
-from collections.abc import Iterator, Sequence
-from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from ebus_msgs_py import constants
+from ebus_msgs_py import constants, kernels
+from ebus_msgs_py.kernels import ENV_SWITCH, available, preferred  # noqa: F401 (re-exported)
 
 from . import battery, body, cycle, driveline, motor, pneumatics, state, tyre
 from .cycle import BAD_VALVE, OK, flatten, road_tuple, unflatten, valves_valid
 from .plant import PlantConsts, PlantInputs, PlantState, plant_consts
 from .road import Road
 
-numba: Any = None  # imported on first use (importing numba costs about a second)
-
 _FORMULA_MODULES = (tyre, body, pneumatics, motor, battery, driveline, cycle)
-ENV_SWITCH = "EBUS_COMPILED"
-_OLD_SWITCH = "EBUS_PLANT_COMPILED"  # the plant-only switch it replaces: read no more, named
-COMPILE_NOTE_S = 3.0  # a first call this long compiles (a cache load takes about 1 s)
-
 
 #: Cycles a process must simulate for the compiled plant to pay for loading it (about 1.3 s
 #: against 0.7 ms saved a cycle, docs/SPEED.md): `one_run_prefers_compiled`'s threshold.
 BREAK_EVEN_CYCLES = 1800
-_preferred: bool | None = None  # set by `preferred` (a command's choice); None: use it
-
-
-def available() -> bool:
-    """True when the compiled cycle is to be used: numba importable and not switched off
-    (``EBUS_COMPILED=0``; ``=1`` forces it on; unset, a command's `preferred` choice)."""
-    global numba, _OLD_SWITCH
-    switch = os.environ.get(ENV_SWITCH)
-    if _OLD_SWITCH and _OLD_SWITCH in os.environ:
-        print(f"ebus: {_OLD_SWITCH} is ignored: {ENV_SWITCH} replaces it", file=sys.stderr)
-        _OLD_SWITCH = ""  # said once
-    if switch == "0" or (switch is None and _preferred is False):
-        return False
-    if numba is None:
-        try:
-            import numba as nb
-        except ImportError:  # a colcon install without numba: the reference plant
-            return False
-        numba = nb
-    return True
-
-
-def hashed_modules() -> tuple[types.ModuleType, ...]:
-    """The modules whose sources key the compiled cycle's cache: this one, the state's layout,
-    every module a compiled function comes from."""
-    return (sys.modules[__name__], state, *_FORMULA_MODULES)
-
-
-def _source_hash() -> str:
-    h = hashlib.sha256()
-    for m in hashed_modules():
-        h.update(Path(m.__file__).read_bytes())
-    h.update(Path(constants.__file__).read_bytes())  # the valve codes the formulas compare
-    return h.hexdigest()[:16]
-
-
-SOURCE_HASH = _source_hash()
-
 
 # --- the cycle's functions, compiled from their own code -----------------------------------
 
@@ -101,58 +55,21 @@ def _check_valve_cmd_compiled(valve_cmd: Any) -> None:
         raise ValueError("valve_cmd: a valve state must be +1 inflate, 0 hold, -1 exhaust")
 
 
-_SUBSTITUTES = {pneumatics.check_valve_cmd: _check_valve_cmd_compiled}
-_COMPILED: dict[Any, Any] = {}
+_KERNEL = kernels.Kernel(
+    cycle.cycle,
+    (*_FORMULA_MODULES, sys.modules[__name__]),
+    "the plant's cycle",
+    hashed=(state, constants),
+    substitutes={pneumatics.check_valve_cmd: _check_valve_cmd_compiled},
+)
+_COMPILED = _KERNEL.memo  # original function -> its compiled copy
+SOURCE_HASH = _KERNEL.source_hash
 
 
-def _compiled(f: Any) -> Any:
-    """A numba-compiled copy of formula ``f``: its own code object, its globals re-bound so that
-    the formula functions it calls are compiled copies too."""
-    f = _SUBSTITUTES.get(f, f)
-    done = _COMPILED.get(f)
-    if done is not None:
-        return done
-    names = {m.__name__ for m in _FORMULA_MODULES} | {__name__}
-    g = dict(f.__globals__)
-    for name in f.__code__.co_names:
-        v = g.get(name)
-        if isinstance(v, types.FunctionType) and v.__module__ in names:
-            g[name] = _compiled(v)
-    copy = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
-    done = numba.njit(copy)
-    _COMPILED[f] = done
-    return done
-
-
-# --- the constants as NamedTuples (numba reads NamedTuples, not dataclasses) ----------------
-
-
-def _tuple_type(cls: type) -> Any:
-    """A NamedTuple class with the fields of constants dataclass ``cls``, defined in this
-    module (numba's cache finds the argument types again by their module and name)."""
-    nt = collections.namedtuple(f"{cls.__name__}Tuple", [f.name for f in dataclasses.fields(cls)])
-    nt.__module__ = __name__
-    return nt
-
-
-BodyConstsTuple = _tuple_type(body.BodyConsts)
-TyreConstsTuple = _tuple_type(tyre.TyreConsts)
-PneumaticConstsTuple = _tuple_type(pneumatics.PneumaticConsts)
-MotorConstsTuple = _tuple_type(motor.MotorConsts)
-BatteryConstsTuple = _tuple_type(battery.BatteryConsts)
-DrivelineConstsTuple = _tuple_type(driveline.DrivelineConsts)
-_TUPLE_TYPES = {
-    body.BodyConsts: BodyConstsTuple,
-    tyre.TyreConsts: TyreConstsTuple,
-    pneumatics.PneumaticConsts: PneumaticConstsTuple,
-    motor.MotorConsts: MotorConstsTuple,
-    battery.BatteryConsts: BatteryConstsTuple,
-    driveline.DrivelineConsts: DrivelineConstsTuple,
-}
-
-
-def _as_tuple(obj: Any) -> Any:
-    return _TUPLE_TYPES[type(obj)](*(getattr(obj, f.name) for f in dataclasses.fields(obj)))
+def hashed_modules() -> tuple[types.ModuleType, ...]:
+    """The modules whose sources key the compiled cycle's cache (with ebus_msgs_py.kernels): every
+    module a compiled function comes from, this one among them, and the state's layout."""
+    return _KERNEL.hashed_modules
 
 
 # --- the constants as NamedTuples (numba reads NamedTuples, not dataclasses) ----------------
@@ -192,71 +109,9 @@ def _delays(pk: Any, dt_s: float) -> tuple[int, int]:
     return delay(pk.line_dead_time_s, dt_s), delay(pk.modulator_line_delay_s, dt_s)
 
 
-# The compiled functions, filled by _build_cycle; the entry calls the cycle as F.cycle (numba
-# resolves a module's attributes when it compiles, and a module-level namespace keeps the entry
-# cacheable).
-F = types.ModuleType("ebus_plant.compiled.F")
-
-
-def _make_entry(source_hash: str) -> Any:
-    """The compiled entry point as a closure over the sources' hash: numba keys its on-disk
-    cache by the function's code and its closure, so a change in any source recompiles it."""
-
-    def entry(
-        x: Any,
-        y: Any,
-        err: Any,
-        valves: Any,
-        torque: float,
-        t0: float,
-        dt: float,
-        n_steps: int,
-        n_line: int,
-        n_hose: int,
-        consts: Any,
-        road: Any,
-        faults: Any,
-        driver: Any,
-        seen: Any,
-        seen_at: Any,
-    ) -> int:
-        """``cycle.cycle``, compiled."""
-        if source_hash == "":  # the sources' hash keys the on-disk cache (module docstring)
-            return OK
-        return F.cycle(
-            x,
-            y,
-            err,
-            valves,
-            torque,
-            t0,
-            dt,
-            n_steps,
-            n_line,
-            n_hose,
-            consts,
-            road,
-            faults,
-            driver,
-            seen,
-            seen_at,
-        )
-
-    return entry
-
-
-def _build_cycle() -> Any:
-    """The compiled entry point (built on first use: compiling imports every formula)."""
-    F.cycle = _compiled(cycle.cycle)
-    return numba.njit(cache=True)(_make_entry(SOURCE_HASH))
-
-
-_CYCLE: Any = None
-
-
 def loaded() -> bool:
     """Whether this process has compiled or loaded the cycle already (its cost is paid)."""
-    return _CYCLE is not None and bool(_CYCLE.overloads)
+    return _KERNEL.loaded()
 
 
 def one_run_prefers_compiled(duration_s: float) -> bool:
@@ -265,35 +120,10 @@ def one_run_prefers_compiled(duration_s: float) -> bool:
     return loaded() or duration_s / 0.01 >= BREAK_EVEN_CYCLES
 
 
-@contextlib.contextmanager
-def preferred(use: bool) -> Iterator[None]:
-    """Within the block, PlantSimulators use the compiled plant only if ``use`` (unless
-    ``EBUS_PLANT_COMPILED`` says otherwise); restored after."""
-    global _preferred
-    before, _preferred = _preferred, use
-    try:
-        yield
-    finally:
-        _preferred = before
-
-
 def compiled_cycle() -> Any:
-    """The compiled cycle function (compiled, or loaded from numba's cache, on first use)."""
-    global _CYCLE
-    if _CYCLE is None:
-        if not available():
-            raise RuntimeError(f"the compiled plant needs numba (and {ENV_SWITCH} != 0)")
-        _CYCLE = _build_cycle()
-    return _CYCLE
-
-
-def _compiling_note() -> None:
-    print(
-        "ebus_plant: compiling the plant's cycle (numba; about 20 s once per checkout and "
-        f"change of the plant's sources; {ENV_SWITCH}=0 runs it interpreted instead)...",
-        file=sys.stderr,
-        flush=True,
-    )
+    """The compiled cycle's numba dispatcher (compiled, or loaded from numba's cache, on first
+    call); RuntimeError when the compiled plant is not available."""
+    return _KERNEL.dispatcher()
 
 
 class PlantCycle:
@@ -327,10 +157,9 @@ class PlantCycle:
             self.faults, self.driver = np.array(faults), np.array(row)
             self.seen, self.seen_at = np.array(seen), np.zeros(2, dtype=np.int64)
             self._err = np.zeros(8)
-            self._cycle = compiled_cycle()
+            compiled_cycle()  # RuntimeError now if it is not available
         else:
             self.faults, self.driver, self.seen, self.seen_at = faults, row, seen, [0, 0]
-            self._cycle = cycle.cycle
         self._entry: Any = None  # the compiled entry point for this run's argument types
         self._state: PlantState | None = None  # the state self._x holds
         self._x: Any = None
@@ -378,44 +207,19 @@ class PlantCycle:
             self.seen_at,
         )
         if not self.compiled:
-            code = self._cycle(*args)
+            code = cycle.cycle(*args)
         elif self._entry is None:
-            # through numba's dispatcher once (it compiles or loads the cache for these
-            # types), then its entry point for them: the dispatcher would type the six
-            # constant sets again every call (20 us of a 35 us call, measured)
-            # (_first_call if this process has not compiled or loaded it yet)
-            code = self._cycle(*args) if self._cycle.overloads else self._first_call(args)
-            sig = tuple(self._cycle.typeof_pyval(a) for a in args)
-            self._entry = self._cycle.overloads[sig].entry_point
+            # through numba's dispatcher once (it compiles or loads the cache for these types),
+            # then its entry point for them: the dispatcher would type the six constant sets
+            # again every call (20 us of a 35 us call, measured)
+            code, self._entry = _KERNEL.first_call(args)
         else:
-            code = self._entry(*args)
+            code = self._entry(args)
         if code != OK:
             self._raise(code)
         self._x = y
         self._state = unflatten(y.tolist() if self.compiled else y, self.n_line)
         return self._state
-
-    def _first_call(self, args: tuple) -> int:
-        """The process's first cycle call: numba compiles the cycle or loads it from its cache;
-        a note on the terminal if that takes long (a cold cache). Only here: a thread started
-        within every run could be cut by a sweep point's timeout (an exception raised
-        asynchronously in the point's thread) and leave the threading module's lock held."""
-        t0 = time.perf_counter()
-        note = threading.Timer(COMPILE_NOTE_S, _compiling_note)
-        note.daemon = True
-        note.start()
-        try:
-            code = self._cycle(*args)
-        finally:
-            note.cancel()
-        took = time.perf_counter() - t0
-        if took > COMPILE_NOTE_S:
-            print(
-                f"ebus_plant: compiled the plant's cycle in {took:.0f} s "
-                "(numba, cached for the next runs)",
-                file=sys.stderr,
-            )
-        return code
 
     def _raise(self, code: int) -> None:
         e = self._err
