@@ -35,9 +35,11 @@ if ! command -v chromium >/dev/null; then
   fi
 fi
 
-# The plant's compiled cycle (ebus_plant.compiled): compiled once here (about 20 s in a fresh
-# checkout, then loaded from numba's cache in about a second) rather than by each worker.
+# The compiled kernels (the plant's cycle, ebus_plant.compiled; the BCU's estimate stage):
+# compiled once here (about 20 s each in a fresh checkout, then loaded from numba's cache in
+# about a second) rather than by each worker.
 .venv/bin/python -c "from ebus_plant import compiled; compiled.available() and print(f'test: the compiled plant cycle ready in {compiled.warm():.1f} s')"
+.venv/bin/python -c "from ebus_bcu.stages import estimate; from ebus_msgs_py import kernels; kernels.available() and print(f'test: the compiled estimate stage ready in {estimate.warm():.1f} s')"
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 # The suite on every core (pytest-xdist: one test file per worker at a time, so module fixtures

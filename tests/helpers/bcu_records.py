@@ -1,10 +1,11 @@
 """The BCU's own records (Estimate, Supervision, ControlMemory) as the pure-law tests build
 them: a braking bus at 10 m/s with ABS on every wheel (tests/unit/test_bcu_regen_share.py,
-tests/unit/test_bcu_unseen_wheel.py)."""
+tests/unit/test_bcu_unseen_wheel.py), and one sensor's plausibility check on its record."""
 
 from __future__ import annotations
 
-from ebus_bcu.records import ControlMemory, Estimate, Supervision
+from ebus_bcu.laws import estimation as est
+from ebus_bcu.records import ControlMemory, Estimate, SensorHealth, Supervision
 
 REAR_ABS = [2, 3]
 
@@ -37,3 +38,13 @@ def memory(steady_rl: float, steady_rr: float) -> ControlMemory:
         abs_active=(True, True, True, True),
         t_steady_filt_nm=(9000.0, 9000.0, steady_rl, steady_rr),
     )
+
+
+def check_sensor(h: SensorHealth, *args, **kwargs) -> SensorHealth:
+    """`ebus_bcu.laws.estimation.check_sensor` on a `SensorHealth` record (it updates a flat
+    row): the record after one cycle; ``args`` and ``kwargs`` as the law takes them after
+    ``out``."""
+    row = est.health_row(h)
+    out = [0.0] * len(row)
+    est.check_sensor(row, 0, out, *args, **kwargs)
+    return est.health_record(out)

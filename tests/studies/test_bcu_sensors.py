@@ -12,6 +12,7 @@ from ebus_bcu.laws import estimation as est
 from ebus_bcu.laws.common import lowpass
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.records import BcuInputs, SensorHealth
+from helpers.bcu_records import check_sensor
 from helpers.params import REALISTIC_SENSOR_NOISE
 
 P = load_bcu_params()
@@ -342,7 +343,7 @@ def test_a_locked_wheel_in_a_yawing_bus_is_not_a_frozen_sensor() -> None:
     def cycles(omega_rad_s: float, ground_mps: float) -> SensorHealth:
         h, v = SensorHealth(), 8.0
         for _ in range(3 * P.sensor_stuck_cycles):
-            h = est.check_sensor(h, omega_rad_s, omega_rad_s, ground_mps, v, 8e5, P)
+            h = check_sensor(h, omega_rad_s, omega_rad_s, ground_mps, v, 8e5, P)
             v -= 0.05  # the reference moves on: 0.25 m/s per sensor_stuck_cycles
         return h
 
@@ -358,7 +359,7 @@ def _spin_up(overshoot_cycles: int) -> SensorHealth:
     ratios = [0.97] * 5 + [0.2, 0.25, 0.5, 0.75, 1.0] + [1.9] * overshoot_cycles + [1.0] * 5
     for ratio in ratios:
         omega = ratio * v / R
-        h = est.check_sensor(h, prev, omega, ratio * v, v, 5e5, P)
+        h = check_sensor(h, prev, omega, ratio * v, v, 5e5, P)
         prev, v = omega, v - 0.07
     return h
 

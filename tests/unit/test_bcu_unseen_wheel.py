@@ -12,14 +12,13 @@ from dataclasses import replace
 
 import pytest
 
-from ebus_bcu.laws import estimation as est
 from ebus_bcu.laws.phase_plane_abs import phase_plane_wheels
 from ebus_bcu.params import load_bcu_params
 from ebus_bcu.pressure import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 from ebus_bcu.records import ControlMemory, SensorHealth, ValveState
 from ebus_bcu.stages.actuate import dithered_valve, unseen_wheel_torque_nm
 from ebus_bcu.strategies.proposed_plus import motor_share_nm
-from helpers.bcu_records import REAR_ABS, estimate, memory, supervision
+from helpers.bcu_records import REAR_ABS, check_sensor, estimate, memory, supervision
 
 P = load_bcu_params(overrides={"strategy": "proposed"})
 PARTNER_NM = 3000.0
@@ -29,10 +28,10 @@ FL, FR, RL, RR = range(4)
 def test_sensor_health_counts_the_time_since_the_exclusion() -> None:
     h = SensorHealth()
     assert h.excluded_s == 0.0
-    h = est.check_sensor(h, 10.0, float("nan"), 5.0, 5.0, 0.0, P)  # a NaN reading excludes
+    h = check_sensor(h, 10.0, float("nan"), 5.0, 5.0, 0.0, P)  # a NaN reading excludes
     assert h.excluded and h.excluded_s == 0.0
     for _ in range(7):
-        h = est.check_sensor(h, 10.0, 10.0, 5.0, 5.0, 0.0, P)
+        h = check_sensor(h, 10.0, 10.0, 5.0, 5.0, 0.0, P)
     assert h.excluded_s == pytest.approx(7 * P.cycle_s)
 
 

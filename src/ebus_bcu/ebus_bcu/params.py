@@ -386,6 +386,11 @@ class BcuParams(E2EReceiveParams):
         kf, kr = self.brake_gain_front_nm_per_pa, self.brake_gain_rear_nm_per_pa
         return (kf, kf, kr, kr)
 
+    @property
+    def fx_torque_balance(self) -> bool:
+        """``fx_estimator`` is ``torque_balance`` (a flag the compiled estimate stage reads)."""
+        return self.fx_estimator == "torque_balance"
+
 
 def default_params_path() -> Path:
     """``ebus_abs_ws/params/bcu.yaml`` of the source tree this package lives in (an installed

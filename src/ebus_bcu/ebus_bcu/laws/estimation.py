@@ -7,12 +7,18 @@ sensor, plus the MCU's reported torque. Everything here is a pure function of th
 Conventions: wheel order fl, fr, rl, rr; slip ``lambda = (v - omega r) / max(v, v_eps)``,
 positive in braking; wheel ground speed ``omega r`` in m/s; wheel acceleration ``domega r`` in
 m/s^2 (negative when the wheel slows down).
+
+Every function here is in the subset of Python numba compiles (the estimate stage's kernel,
+stages/estimate.py, calls them compiled or interpreted, with the same results bit for bit):
+loops rather than comprehensions, ``p`` anything with `BcuParams`' attributes (the parameters
+themselves, or the stage's view of them), a sensor's health as the values of `SensorHealth`'s
+fields at the offsets ``H_*`` of a flat sequence.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields
 from typing import TYPE_CHECKING
 
 from ebus_bcu.records import SensorHealth
@@ -26,6 +32,49 @@ LEFT = (True, False, True, False)
 FRONT = (True, True, False, False)
 AXLE_PARTNER = (1, 0, 3, 2)
 
+#: A sensor's health as a flat row: `SensorHealth`'s fields in their order (booleans and counts
+#: as floats), read and written through these offsets.
+HEALTH_FIELDS = tuple(f.name for f in fields(SensorHealth))
+HEALTH_SIZE = len(HEALTH_FIELDS)
+H_EXCLUDED = HEALTH_FIELDS.index("excluded")
+H_EXCLUDED_S = HEALTH_FIELDS.index("excluded_s")
+H_OVERSPEED = HEALTH_FIELDS.index("overspeed_cycles")
+H_FROZEN = HEALTH_FIELDS.index("frozen_cycles")
+H_FROZEN_REF = HEALTH_FIELDS.index("frozen_ref_mps")
+H_ZERO_S = HEALTH_FIELDS.index("zero_s")
+H_SINCE_DEEP = HEALTH_FIELDS.index("since_deep_s")
+
+
+def health_row(h: SensorHealth) -> list[float]:
+    """``h`` as a flat row (`HEALTH_FIELDS`)."""
+    return [float(getattr(h, name)) for name in HEALTH_FIELDS]
+
+
+def health_record(row: Sequence[float], at: int = 0) -> SensorHealth:
+    """The `SensorHealth` of the row at offset ``at`` of ``row`` (its fields' own types)."""
+    return SensorHealth(
+        row[at + H_EXCLUDED] != 0.0,
+        row[at + H_EXCLUDED_S],
+        int(row[at + H_OVERSPEED]),
+        int(row[at + H_FROZEN]),
+        row[at + H_FROZEN_REF],
+        row[at + H_ZERO_S],
+        row[at + H_SINCE_DEEP],
+    )
+
+
+HEALTH_DEFAULT = tuple(health_row(SensorHealth()))  # a fresh sensor's row
+
+
+def largest(values: Sequence[float]) -> float:
+    """``max(values)`` as Python's ``max`` picks it (the first of equals; a later value replaces
+    the one kept only when greater), for the compiled code too."""
+    m = values[0]
+    for i in range(1, len(values)):
+        if values[i] > m:
+            m = values[i]
+    return m
+
 
 def wheel_ground_speeds_mps(
     wheel_speed_rad_s: Sequence[float], yaw_rate_rad_s: float, p: BcuParams
@@ -34,12 +83,22 @@ def wheel_ground_speeds_mps(
 
     In a left turn (yaw rate > 0) the right wheels roll faster by yaw * track / 2.
     """
-    out = []
-    for i, w in enumerate(wheel_speed_rad_s):
-        half_track = (p.track_front_m if FRONT[i] else p.track_rear_m) / 2.0
-        side = 1.0 if LEFT[i] else -1.0
-        out.append(w * p.wheel_radius_m + side * yaw_rate_rad_s * half_track)
-    return tuple(out)
+    w = wheel_speed_rad_s
+    return (
+        wheel_ground_speed_mps(0, w[0], yaw_rate_rad_s, p),
+        wheel_ground_speed_mps(1, w[1], yaw_rate_rad_s, p),
+        wheel_ground_speed_mps(2, w[2], yaw_rate_rad_s, p),
+        wheel_ground_speed_mps(3, w[3], yaw_rate_rad_s, p),
+    )
+
+
+def wheel_ground_speed_mps(
+    i: int, omega_rad_s: float, yaw_rate_rad_s: float, p: BcuParams
+) -> float:
+    """Wheel ``i``'s `wheel_ground_speeds_mps`."""
+    half_track = (p.track_front_m if FRONT[i] else p.track_rear_m) / 2.0
+    side = 1.0 if LEFT[i] else -1.0
+    return omega_rad_s * p.wheel_radius_m + side * yaw_rate_rad_s * half_track
 
 
 def slip(v_ref_mps: float, wheel_ground_speed_mps: float, p: BcuParams) -> float:
@@ -88,24 +147,37 @@ def reference_speed(
     """
     dt = p.cycle_s if dt_s is None else dt_s
     v_pred = v_prev_mps + accel_x_mps2 * dt
-    speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
-    if not speeds:
+    # the usable wheels' count, sum and fastest; the fastest free one; the fastest settled one
+    # (sums from 0 and maxima as Python's sum and max give them)
+    n, total, fastest = 0, 0.0, 0.0
+    n_free, fastest_free, n_steady, fastest_steady = 0, 0.0, 0, 0.0
+    for i in range(len(wheel_speeds_mps)):
+        if not usable[i]:
+            continue
+        v = wheel_speeds_mps[i]
+        total += v
+        if n == 0 or v > fastest:
+            fastest = v
+        n += 1
+        if free[i] or not braking:
+            if n_free == 0 or v > fastest_free:
+                fastest_free = v
+            n_free += 1
+        if settled[i]:
+            if n_steady == 0 or v > fastest_steady:
+                fastest_steady = v
+            n_steady += 1
+    if n == 0:
         return max(v_pred, 0.0)
-    free_speeds = [
-        v
-        for v, ok, f in zip(wheel_speeds_mps, usable, free, strict=True)
-        if ok and (f or not braking)
-    ]
     if not braking:  # every wheel rolls: their mean (the noise of four sensors averages)
-        corr = min(1.0, p.vref_free_gain_1_s * dt) * (sum(speeds) / len(speeds) - v_pred)
-    elif free_speeds:
-        corr = min(1.0, p.vref_free_gain_1_s * dt) * (max(free_speeds) - v_pred)
-    elif max(speeds) > v_pred:
-        steady = [v for v, ok, s in zip(wheel_speeds_mps, usable, settled, strict=True) if ok and s]
-        err = max(steady) - v_pred if steady else 0.0
+        corr = min(1.0, p.vref_free_gain_1_s * dt) * (total / n - v_pred)
+    elif n_free > 0:
+        corr = min(1.0, p.vref_free_gain_1_s * dt) * (fastest_free - v_pred)
+    elif fastest > v_pred:
+        err = fastest_steady - v_pred if n_steady > 0 else 0.0
         corr = min(1.0, p.vref_up_gain_1_s * dt) * max(err, 0.0)
     else:  # every wheel slower: they slip; only an implausible slip says v_ref is too high
-        bound = max(speeds) / (1.0 - p.vref_max_braked_slip)
+        bound = fastest / (1.0 - p.vref_max_braked_slip)
         corr = min(1.0, p.vref_down_gain_1_s * dt) * min(0.0, bound - v_pred)
     limit = p.vref_correction_limit_mps2 * dt
     return max(v_pred + min(limit, max(-limit, corr)), 0.0)
@@ -133,11 +205,15 @@ def accel_offset_update(
     estimate is held (the wheels slip: they are no reference); it is bounded by
     ``vref_offset_limit_mps2``.
     """
-    speeds = [v for v, ok in zip(wheel_speeds_mps, usable, strict=True) if ok]
-    if braking or not speeds:
+    n, total = 0, 0.0
+    for i in range(len(wheel_speeds_mps)):
+        if usable[i]:
+            total += wheel_speeds_mps[i]
+            n += 1
+    if braking or n == 0:
         return offset_mps2
     dt = p.cycle_s if dt_s is None else dt_s
-    err = sum(speeds) / len(speeds) - (v_prev_mps + accel_x_mps2 * dt)
+    err = total / n - (v_prev_mps + accel_x_mps2 * dt)
     new = offset_mps2 - p.vref_offset_gain_1_s2 * err * dt
     limit = p.vref_offset_limit_mps2
     return min(limit, max(-limit, new))
@@ -192,29 +268,35 @@ def mass_update(
         return m_prev_kg
     r = p.wheel_radius_m
     force = p.resistance_force_n
-    for tb, acc, j in zip(brake_torques_nm, wheel_accel_mps2, p.wheel_inertia_kg_m2, strict=True):
-        force += (tb + j * acc / r) / r
+    inertia = p.wheel_inertia_kg_m2
+    for i in range(len(brake_torques_nm)):
+        force += (brake_torques_nm[i] + inertia[i] * wheel_accel_mps2[i] / r) / r
     m_raw = min(p.mass_max_kg, max(p.mass_min_kg, force / decel))
     a = p.cycle_s / (p.mass_estimation_tau_s + p.cycle_s)
     return m_prev_kg + a * (m_raw - m_prev_kg)
 
 
 def check_sensor(
-    h: SensorHealth,
+    h: Sequence[float],
+    at: int,
+    out: Sequence[float],
     omega_prev_rad_s: float,
     omega_rad_s: float,
     ground_speed_mps: float,
     v_ref_mps: float,
     chamber_pressure_pa: float,
     p: BcuParams,
-    axle_mean_mps: float | None = None,
-) -> SensorHealth:
-    """Update one sensor's plausibility; exclusion is latched (until the BCU restarts).
+    axle_mean_mps: float = 0.0,
+    on_motor_axle: bool = False,
+) -> None:
+    """Update one sensor's plausibility: its health at offset ``at`` of ``h`` (a flat row,
+    `HEALTH_FIELDS`) to the same offset of ``out``; exclusion is latched (until the BCU
+    restarts).
 
     Implausible: (a) faster than the reference by more than ``sensor_overspeed_margin_mps`` + 10 %
     for ``sensor_overspeed_cycles`` (a braked wheel cannot outrun the bus; jumps and spikes).
-    On the motor's axle ``axle_mean_mps`` is the mean ground speed of its two wheels (None
-    elsewhere, or with the partner's sensor excluded): through the open differential one wheel
+    On the motor's axle (``on_motor_axle``, the partner's sensor not excluded) ``axle_mean_mps``
+    is the mean ground speed of its two wheels: through the open differential one wheel
     turns faster by what the other loses (up to twice the carrier's speed, its partner locked),
     so there the overspeed counts only when the axle's mean outruns the bus as well; nor within
     ``tyre_relaxation_length_m`` / ``sensor_check_min_speed_mps`` of a reading deeper than
@@ -224,38 +306,44 @@ def check_sensor(
     ``sensor_stuck_ref_change_mps``; (c) standing for ``sensor_zero_max_s`` with its brake released
     while the bus moves (a released wheel spins up within a few tens of ms).
     """
-    if h.excluded:
-        return replace(h, excluded_s=h.excluded_s + p.cycle_s)
+    if h[at + H_EXCLUDED] != 0.0:
+        for k in range(HEALTH_SIZE):
+            out[at + k] = h[at + k]
+        out[at + H_EXCLUDED_S] = h[at + H_EXCLUDED_S] + p.cycle_s
+        return
     if not math.isfinite(omega_rad_s):
-        return SensorHealth(excluded=True)
+        for k in range(HEALTH_SIZE):
+            out[at + k] = HEALTH_DEFAULT[k]
+        out[at + H_EXCLUDED] = 1.0
+        return
     checking = v_ref_mps > p.sensor_check_min_speed_mps
     limit = 1.1 * v_ref_mps + p.sensor_overspeed_margin_mps
     over = checking and ground_speed_mps > limit
-    if over and axle_mean_mps is not None:
+    if over and on_motor_axle:
         over = axle_mean_mps > limit  # the differential, not the sensor, when the mean is plausible
     # a wheel released from a deep slip spins up past the bus while its tyre's force lags the
     # slip by the relaxation time sigma / v (plant tyre.py), longest at the slowest checked
     # speed: no overspeed counts within it
     deep = checking and ground_speed_mps < (1.0 - p.sensor_spin_up_slip) * v_ref_mps
-    since_deep = 0.0 if deep else h.since_deep_s + p.cycle_s
+    since_deep = 0.0 if deep else h[at + H_SINCE_DEEP] + p.cycle_s
     if since_deep < p.tyre_relaxation_length_m / p.sensor_check_min_speed_mps:
         over = False
-    overspeed = h.overspeed_cycles + 1 if over else 0
+    overspeed = h[at + H_OVERSPEED] + 1.0 if over else 0.0
     # "non-zero" and "standing" are the sensor's own reading, not the ground speed: the yaw
     # correction gives a locked wheel 0.36 m/s of ground speed at 0.35 rad/s of yaw rate
     # (no_abs on split mu), and its reading, 0 every cycle, looked like a frozen non-zero one
     reading_mps = abs(omega_rad_s) * p.wheel_radius_m
     if abs(omega_rad_s - omega_prev_rad_s) < 1e-9 and reading_mps > p.sensor_zero_speed_mps:
-        frozen = h.frozen_cycles + 1
-        frozen_ref = h.frozen_ref_mps if h.frozen_cycles > 0 else v_ref_mps
+        frozen = h[at + H_FROZEN] + 1.0
+        frozen_ref = h[at + H_FROZEN_REF] if h[at + H_FROZEN] > 0.0 else v_ref_mps
     else:
-        frozen, frozen_ref = 0, v_ref_mps
+        frozen, frozen_ref = 0.0, v_ref_mps
     standing = (
         checking
         and reading_mps <= p.sensor_zero_speed_mps
         and chamber_pressure_pa <= p.sensor_zero_release_pa
     )
-    zero_s = h.zero_s + p.cycle_s if standing else 0.0
+    zero_s = h[at + H_ZERO_S] + p.cycle_s if standing else 0.0
     excluded = (
         overspeed >= p.sensor_overspeed_cycles
         or (
@@ -264,4 +352,10 @@ def check_sensor(
         )
         or zero_s >= p.sensor_zero_max_s
     )
-    return SensorHealth(excluded, 0.0, overspeed, frozen, frozen_ref, zero_s, since_deep)
+    out[at + H_EXCLUDED] = 1.0 if excluded else 0.0
+    out[at + H_EXCLUDED_S] = 0.0
+    out[at + H_OVERSPEED] = overspeed
+    out[at + H_FROZEN] = frozen
+    out[at + H_FROZEN_REF] = frozen_ref
+    out[at + H_ZERO_S] = zero_s
+    out[at + H_SINCE_DEEP] = since_deep

@@ -19,31 +19,399 @@ wheel (laws/phase_plane.py) with F_x from ``fx_estimator``:
 
 Signs as in records.py (brake torque positive = braking, accelerations negative when
 slowing down).
+
+The stage is written once, as a kernel in numba's subset of Python (`estimate_cycle` and what it
+calls: ebus_msgs_py.kernels): the state a flat float row with named offsets generated from
+`EstimatorState`'s field list (``S_*``, the sensors' health at ``S_SENSORS`` with the offsets of
+laws/estimation.py), the inputs it reads a row of `BcuInputs`' fields (``U_*``), its `Estimate` a
+row generated from that record's fields (``E_*``), and the parameters a view of `BcuParams` built
+once per parameter set (`params_view`: a record array compiled, a NamedTuple interpreted, the same
+fields and values). `estimate` packs the records into rows, runs the kernel compiled when
+``ebus_msgs_py.kernels.available()`` (else interpreted, with the same results bit for bit) and
+returns the records; the state it returned last is not packed again (its row is kept).
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import TYPE_CHECKING
+import collections
+import dataclasses
+import inspect
+import sys
+import time
+from typing import TYPE_CHECKING, Any
 
-from ebus_bcu.laws import estimation as est
+import numpy as np
+
+from ebus_bcu import params as _params_module
+from ebus_bcu import records
+from ebus_bcu.laws import common, estimation, phase_plane
 from ebus_bcu.laws.common import rear_wheel_torque_nm
-from ebus_bcu.laws.phase_plane import effective_rate_1_s, phase_plane_torque
-from ebus_bcu.records import B4, F4, N_WHEELS, REAR, Estimate, EstimatorState
+from ebus_bcu.laws.estimation import (
+    AXLE_PARTNER,
+    H_EXCLUDED,
+    H_EXCLUDED_S,
+    HEALTH_SIZE,
+    accel_offset_update,
+    axle_load_shares,
+    check_sensor,
+    filtered_derivative,
+    health_record,
+    health_row,
+    largest,
+    mass_update,
+    pneumatic_torque_nm,
+    reference_speed,
+    slip,
+    wheel_ground_speeds_mps,
+)
+from ebus_bcu.laws.phase_plane import dyna_torque_nm, effective_rate_1_s, steady_torque_nm
+from ebus_bcu.params import BcuParams
+from ebus_bcu.records import N_WHEELS, REAR, Estimate, EstimatorState
+from ebus_msgs_py import kernels
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from ebus_bcu.params import BcuParams
     from ebus_bcu.records import BcuInputs
 
 
 #: Stamps closer than this to the nominal cycle count as one nominal cycle [s] (float noise).
 SAMPLE_TOLERANCE_S = 1e-6
 
+# --- the rows' layouts, from the records' field lists ---------------------------------------
 
-def sample_interval_s(state: EstimatorState, t_s: float, p: BcuParams) -> float:
-    """Time between this sample and the one the state was last updated with [s].
+#: values a field of each annotation takes in a row (a sensor's health: HEALTH_SIZE each)
+_WIDTH = {
+    "bool": 1,
+    "int": 1,
+    "float": 1,
+    "F4": N_WHEELS,
+    "B4": N_WHEELS,
+    "tuple[SensorHealth, ...]": N_WHEELS * HEALTH_SIZE,
+}
+#: the inputs the stage reads (`BcuInputs`' fields, laid out in that record's order)
+INPUT_FIELDS = frozenset(
+    {
+        "t_s",
+        "wheel_speed_rad_s",
+        "chamber_pressure_pa",
+        "foot_valve_pressure_pa",
+        "accel_x_mps2",
+        "yaw_rate_rad_s",
+        "mcu_actual_torque_nm",
+        "mcu_valid",
+    }
+)
+
+
+def _layout(cls: type, only: frozenset[str] | None = None) -> tuple[dict[str, int], int]:
+    """field -> offset in a row of record ``cls``'s fields in their order, and the row's size
+    (KeyError for a field whose annotation the rows do not know: a new kind of field)."""
+    offsets, i = {}, 0
+    for f in dataclasses.fields(cls):
+        if only is None or f.name in only:
+            offsets[f.name] = i
+            i += _WIDTH[str(f.type)]
+    return offsets, i
+
+
+STATE_OFFSETS, STATE_SIZE = _layout(EstimatorState)
+S_INITIALISED = STATE_OFFSETS["initialised"]
+S_V_REF = STATE_OFFSETS["v_ref_mps"]
+S_OFFSET = STATE_OFFSETS["accel_offset_mps2"]
+S_MASS = STATE_OFFSETS["mass_kg"]
+S_OMEGA = STATE_OFFSETS["omega_prev_rad_s"]
+S_ACCEL = STATE_OFFSETS["wheel_accel_mps2"]
+S_SENSORS = STATE_OFFSETS["sensors"]
+S_T = STATE_OFFSETS["t_s"]
+
+INPUT_OFFSETS, INPUT_SIZE = _layout(records.BcuInputs, INPUT_FIELDS)
+U_T = INPUT_OFFSETS["t_s"]
+U_OMEGA = INPUT_OFFSETS["wheel_speed_rad_s"]
+U_CHAMBER = INPUT_OFFSETS["chamber_pressure_pa"]
+U_SUPPLY = INPUT_OFFSETS["foot_valve_pressure_pa"]
+U_AX = INPUT_OFFSETS["accel_x_mps2"]
+U_YAW = INPUT_OFFSETS["yaw_rate_rad_s"]
+U_MOTOR = INPUT_OFFSETS["mcu_actual_torque_nm"]
+U_MCU_VALID = INPUT_OFFSETS["mcu_valid"]
+
+ESTIMATE_OFFSETS, ESTIMATE_SIZE = _layout(Estimate)
+E_V_REF = ESTIMATE_OFFSETS["v_ref_mps"]
+E_AX = ESTIMATE_OFFSETS["accel_x_mps2"]
+E_MASS = ESTIMATE_OFFSETS["mass_kg"]
+E_EXCLUDED = ESTIMATE_OFFSETS["excluded"]
+E_AXLE_DEAD = ESTIMATE_OFFSETS["axle_dead"]
+E_SLIP = ESTIMATE_OFFSETS["slip"]
+E_WHEEL_ACCEL = ESTIMATE_OFFSETS["wheel_accel_mps2"]
+E_T_STEADY = ESTIMATE_OFFSETS["t_steady_nm"]
+E_T_DYNA = ESTIMATE_OFFSETS["t_dyna_nm"]
+E_DEMAND = ESTIMATE_OFFSETS["demand_nm"]
+E_PNEUMATIC = ESTIMATE_OFFSETS["pneumatic_nm"]
+E_SUPPLY = ESTIMATE_OFFSETS["foot_valve_pressure_pa"]
+E_BRAKING = ESTIMATE_OFFSETS["braking"]
+E_ABS_ALLOWED = ESTIMATE_OFFSETS["abs_allowed"]
+E_EXCLUDED_S = ESTIMATE_OFFSETS["excluded_s"]
+
+
+# --- the stage's API: the records to the rows, the kernel, the rows to the records ----------
+
+
+def estimate(
+    state: EstimatorState, inp: BcuInputs, p: BcuParams
+) -> tuple[EstimatorState, Estimate]:
+    """One cycle of estimation (see the module docstring): `estimate_cycle` on the records,
+    compiled when ``ebus_msgs_py.kernels.available()``."""
+    for name in ("wheel_speed_rad_s", "chamber_pressure_pa"):
+        if len(getattr(inp, name)) != N_WHEELS:
+            raise ValueError(f"BcuInputs.{name}: expected {N_WHEELS} values (fl, fr, rl, rr)")
+    compiled = kernels.available()
+    pk = params_view(p, compiled)
+    last = _LAST  # (state record, its row): the state this stage returned last, in a row
+    x = last[1] if last[0] is state and isinstance(last[1], np.ndarray) == compiled else None
+    if x is None:
+        x = state_row(state)
+    u = input_row(inp)
+    if compiled:
+        if not isinstance(x, np.ndarray):
+            x = np.array(x)
+        y, out = np.empty(STATE_SIZE), np.empty(ESTIMATE_SIZE)
+        KERNEL.call(x, np.array(u), pk, y, out)
+        new_state, est = state_record(y.tolist()), estimate_record(out.tolist())
+    else:
+        y, out = [0.0] * STATE_SIZE, [0.0] * ESTIMATE_SIZE
+        estimate_cycle(x, u, pk, y, out)
+        new_state, est = state_record(y), estimate_record(out)
+    _set_last((new_state, y))
+    return new_state, est
+
+
+_LAST: tuple[Any, Any] = (None, None)
+
+
+def _set_last(last: tuple[Any, Any]) -> None:
+    global _LAST
+    _LAST = last  # one tuple: a thread reads a record and its row together
+
+
+def state_row(state: EstimatorState) -> list[float]:
+    """``state`` as a row (`STATE_OFFSETS`; flags and counts as floats)."""
+    row: list[float] = []
+    for name in STATE_OFFSETS:
+        v = getattr(state, name)
+        if name == "sensors":
+            for h in v:
+                row += health_row(h)
+        elif isinstance(v, tuple):
+            row += [float(e) for e in v]
+        else:
+            row.append(float(v))
+    return row
+
+
+def state_record(row: Sequence[float]) -> EstimatorState:
+    """The `EstimatorState` of row ``row``."""
+    return EstimatorState(
+        initialised=row[S_INITIALISED] != 0.0,
+        v_ref_mps=row[S_V_REF],
+        accel_offset_mps2=row[S_OFFSET],
+        mass_kg=row[S_MASS],
+        omega_prev_rad_s=tuple(row[S_OMEGA : S_OMEGA + N_WHEELS]),
+        wheel_accel_mps2=tuple(row[S_ACCEL : S_ACCEL + N_WHEELS]),
+        sensors=tuple(health_record(row, S_SENSORS + i * HEALTH_SIZE) for i in range(N_WHEELS)),
+        t_s=row[S_T],
+    )
+
+
+def input_row(inp: BcuInputs) -> list[float]:
+    """The inputs the stage reads as a row (`INPUT_OFFSETS`; flags as floats)."""
+    row: list[float] = []
+    for name in INPUT_OFFSETS:
+        v = getattr(inp, name)
+        if isinstance(v, tuple | list):
+            row += [float(e) for e in v]
+        else:
+            row.append(float(v))
+    return row
+
+
+def _flags(row: Sequence[float], at: int) -> tuple[bool, bool, bool, bool]:
+    return (row[at] != 0.0, row[at + 1] != 0.0, row[at + 2] != 0.0, row[at + 3] != 0.0)
+
+
+def estimate_record(row: Sequence[float]) -> Estimate:
+    """The `Estimate` of row ``row``."""
+
+    def f4(at: int) -> Any:
+        return tuple(row[at : at + N_WHEELS])
+
+    return Estimate(
+        v_ref_mps=row[E_V_REF],
+        accel_x_mps2=row[E_AX],
+        mass_kg=row[E_MASS],
+        excluded=_flags(row, E_EXCLUDED),
+        axle_dead=_flags(row, E_AXLE_DEAD),
+        slip=f4(E_SLIP),
+        wheel_accel_mps2=f4(E_WHEEL_ACCEL),
+        t_steady_nm=f4(E_T_STEADY),
+        t_dyna_nm=f4(E_T_DYNA),
+        demand_nm=f4(E_DEMAND),
+        pneumatic_nm=f4(E_PNEUMATIC),
+        foot_valve_pressure_pa=row[E_SUPPLY],
+        braking=row[E_BRAKING] != 0.0,
+        abs_allowed=row[E_ABS_ALLOWED] != 0.0,
+        excluded_s=f4(E_EXCLUDED_S),
+    )
+
+
+# --- the parameters' view: BcuParams' numbers, flags and wheel tuples, built once -----------
+
+_VIEW_TYPES: dict[str, Any] = {
+    "float": np.float64,
+    "int": np.int64,
+    "bool": np.bool_,
+    "tuple[float, float, float, float]": (np.float64, (N_WHEELS,)),
+}
+
+
+def _type_name(t: Any) -> str:
+    return t if isinstance(t, str) else getattr(t, "__name__", str(t))
+
+
+def _view_fields() -> list[tuple[str, Any]]:
+    """(name, numpy type) of every `BcuParams` field and property the view holds: those of the
+    kinds in `_VIEW_TYPES` (a string, such as ``strategy``, is no kernel's)."""
+    out = []
+    for f in dataclasses.fields(BcuParams):
+        t = _type_name(f.type)
+        if t in _VIEW_TYPES:
+            out.append((f.name, _VIEW_TYPES[t]))
+    for name, prop in inspect.getmembers(BcuParams, lambda v: isinstance(v, property)):
+        t = _type_name(prop.fget.__annotations__.get("return", ""))
+        if t in _VIEW_TYPES:
+            out.append((name, _VIEW_TYPES[t]))
+    return out
+
+
+VIEW_FIELDS = _view_fields()
+BcuParamsView = collections.namedtuple("BcuParamsView", [n for n, _ in VIEW_FIELDS])
+VIEW_DTYPE = np.dtype(VIEW_FIELDS)
+_VIEWS: tuple[Any, Any, Any] = (None, None, None)  # (params, interpreted view, compiled view)
+
+
+def params_view(p: BcuParams, compiled: bool) -> Any:
+    """The kernel's ``pk`` for parameters ``p``: a one-element record array (compiled) or a
+    one-element tuple of a `BcuParamsView` (interpreted), the same fields and values; built once
+    per parameter set."""
+    views = _VIEWS
+    if views[0] is not p:
+        values = [getattr(p, n) for n, _ in VIEW_FIELDS]
+        rec = np.zeros(1, dtype=VIEW_DTYPE)
+        rec[0] = tuple(values)
+        views = (p, (BcuParamsView(*values),), rec)
+        _set_views(views)
+    return views[2] if compiled else views[1]
+
+
+def _set_views(views: tuple[Any, Any, Any]) -> None:
+    global _VIEWS
+    _VIEWS = views
+
+
+# --- the kernel: one cycle of estimation on the rows ----------------------------------------
+
+
+def estimate_cycle(x: Any, u: Any, pk: Any, y: Any, out: Any) -> int:
+    """One cycle of estimation (the module docstring): state row ``x`` and input row ``u`` to the
+    new state row ``y`` and the estimate row ``out``; ``pk`` holds the parameters' view at 0."""
+    _estimate(x, u, pk[0], y, out)
+    return 0
+
+
+def _estimate(x: Any, u: Any, p: BcuParams, y: Any, out: Any) -> None:
+    """`estimate_cycle` with the parameters' view ``p``."""
+    initialised = x[S_INITIALISED] != 0.0
+    dt = sample_interval_s(initialised, x[S_T], u[U_T], p)
+    omega = [0.0] * N_WHEELS
+    omega_prev = [0.0] * N_WHEELS
+    for i in range(N_WHEELS):
+        omega[i] = u[U_OMEGA + i]
+        omega_prev[i] = x[S_OMEGA + i] if initialised else omega[i]
+    yaw = u[U_YAW]
+    ground = wheel_ground_speeds_mps(omega, yaw, p)
+    v_prev = x[S_V_REF] if initialised else max(largest(ground), 0.0)
+    supply = u[U_SUPPLY]
+    braking = supply > p.braking_pressure_pa
+    # the accelerometer less its offset as learnt while rolling freely (laws/estimation.py)
+    ax = u[U_AX] - x[S_OFFSET]
+    prev_ground = wheel_ground_speeds_mps(omega_prev, yaw, p)
+    accel = [0.0] * N_WHEELS
+    usable = [False] * N_WHEELS
+    for i in range(N_WHEELS):
+        accel[i] = filtered_derivative(
+            prev_ground[i], ground[i], x[S_ACCEL + i], p.wheel_accel_tau_s, dt
+        )
+        usable[i] = x[S_SENSORS + i * HEALTH_SIZE + H_EXCLUDED] == 0.0
+    pneu_now = pneumatic_now_nm(u, p)
+    tb_now = brake_torque_now_nm(u, p, pneu_now)
+    settled = [False] * N_WHEELS
+    free = [False] * N_WHEELS
+    for i in range(N_WHEELS):
+        # a wheel accelerating like the body runs at a steady slip (not spinning up, not dropping)
+        settled[i] = abs(accel[i] - ax) < p.vref_free_accel_margin_mps2
+        # no brake torque on it either: the wheel rolls at the vehicle's speed
+        free[i] = abs(tb_now[i]) < p.vref_free_wheel_torque_nm and settled[i]
+    v_ref = reference_speed(v_prev, ground, usable, free, settled, ax, braking, p, dt)
+    offset = accel_offset_update(x[S_OFFSET], v_prev, ground, usable, ax, braking, p, dt)
+    excluded = [False] * N_WHEELS
+    for i in range(N_WHEELS):
+        at = S_SENSORS + i * HEALTH_SIZE
+        mean, on_motor_axle = motor_axle_mean_mps(i, ground, usable)
+        check_sensor(
+            x, at, y, omega_prev[i], omega[i], ground[i], v_ref, u[U_CHAMBER + i], p, mean,
+            on_motor_axle,
+        )  # fmt: skip
+        excluded[i] = y[at + H_EXCLUDED] != 0.0
+    raw_slip = [0.0] * N_WHEELS
+    for i in range(N_WHEELS):
+        raw_slip[i] = slip(v_ref, ground[i], p)
+    slips, acc, axle_dead = control_view(raw_slip, accel, excluded)
+
+    mass = x[S_MASS]
+    if u[U_MCU_VALID] != 0.0 and not (excluded[0] or excluded[1] or excluded[2] or excluded[3]):
+        mass = mass_update(mass, tb_now, accel, ax, p)
+
+    t_st, t_dy = phase_plane_terms(tb_now, accel, slips, excluded, ax, v_ref, mass, p)
+    demand = [0.0] * N_WHEELS
+    excluded_s = [0.0] * N_WHEELS
+    for i in range(N_WHEELS):
+        demand[i] = pneumatic_torque_nm(supply, p.brake_gain_nm_per_pa[i], p)
+        excluded_s[i] = y[S_SENSORS + i * HEALTH_SIZE + H_EXCLUDED_S]
+
+    abs_allowed = braking and v_ref > p.abs_min_speed_mps
+    put_state(y, v_ref, offset, mass, omega, accel, u[U_T])
+    put_estimate(
+        out,
+        v_ref_mps=v_ref,
+        accel_x_mps2=ax,
+        mass_kg=mass,
+        excluded=excluded,
+        axle_dead=axle_dead,
+        slip=slips,
+        wheel_accel_mps2=acc,
+        t_steady_nm=t_st,
+        t_dyna_nm=t_dy,
+        demand_nm=demand,
+        pneumatic_nm=pneu_now,
+        foot_valve_pressure_pa=supply,
+        braking=braking,
+        abs_allowed=abs_allowed,
+        excluded_s=excluded_s,
+    )
+
+
+def sample_interval_s(initialised: bool, t_prev_s: float, t_s: float, p: BcuParams) -> float:
+    """Time between this sample (``t_s``) and the one the state was last updated with
+    (``t_prev_s``, if ``initialised``) [s].
 
     The nominal cycle in lockstep and batch runs (exactly ``cycle_s``, so those runs do not
     depend on float noise in the stamps); in a realtime run the stamps' own difference: the
@@ -53,162 +421,167 @@ def sample_interval_s(state: EstimatorState, t_s: float, p: BcuParams) -> float:
     every slip looked 0.1 too large and the ABS under-braked by a third). The caller does not
     step the estimator on a sample it has already seen (`ebus_bcu.app.BcuApp.cycle`).
     """
-    if not state.initialised:
+    if not initialised:
         return p.cycle_s
-    dt = t_s - state.t_s
+    dt = t_s - t_prev_s
     if dt <= 0.0 or abs(dt - p.cycle_s) < SAMPLE_TOLERANCE_S:
         return p.cycle_s
     return dt
 
 
-def estimate(
-    state: EstimatorState, inp: BcuInputs, p: BcuParams
-) -> tuple[EstimatorState, Estimate]:
-    """One cycle of estimation (see the module docstring)."""
-    dt = sample_interval_s(state, inp.t_s, p)
-    for name in ("wheel_speed_rad_s", "chamber_pressure_pa"):
-        if len(getattr(inp, name)) != N_WHEELS:
-            raise ValueError(f"BcuInputs.{name}: expected {N_WHEELS} values (fl, fr, rl, rr)")
-    omega = tuple(float(w) for w in inp.wheel_speed_rad_s)
-    ground = est.wheel_ground_speeds_mps(omega, inp.yaw_rate_rad_s, p)
-    if not state.initialised:
-        state = replace(
-            state, initialised=True, v_ref_mps=max(max(ground), 0.0), omega_prev_rad_s=omega
-        )
-    supply = inp.foot_valve_pressure_pa
-    braking = supply > p.braking_pressure_pa
-    # the accelerometer less its offset as learnt while rolling freely (laws/estimation.py)
-    ax = inp.accel_x_mps2 - state.accel_offset_mps2
-    prev_ground = est.wheel_ground_speeds_mps(state.omega_prev_rad_s, inp.yaw_rate_rad_s, p)
-    accel = tuple(
-        est.filtered_derivative(
-            prev_ground[i], ground[i], state.wheel_accel_mps2[i], p.wheel_accel_tau_s, dt
-        )
-        for i in range(N_WHEELS)
-    )
-    usable = [not h.excluded for h in state.sensors]
-    pneu_now = pneumatic_now_nm(inp, p)
-    tb_now = brake_torque_now_nm(inp, p, pneu_now)
-    # a wheel accelerating like the body runs at a steady slip (not spinning up, not dropping)
-    settled = [abs(accel[i] - ax) < p.vref_free_accel_margin_mps2 for i in range(N_WHEELS)]
-    # no brake torque on it either: the wheel rolls at the vehicle's speed
-    free = [abs(tb_now[i]) < p.vref_free_wheel_torque_nm and settled[i] for i in range(N_WHEELS)]
-    v_ref = est.reference_speed(state.v_ref_mps, ground, usable, free, settled, ax, braking, p, dt)
-    offset = est.accel_offset_update(
-        state.accel_offset_mps2, state.v_ref_mps, ground, usable, ax, braking, p, dt
-    )
-    sensors = tuple(
-        est.check_sensor(
-            state.sensors[i],
-            state.omega_prev_rad_s[i],
-            omega[i],
-            ground[i],
-            v_ref,
-            inp.chamber_pressure_pa[i],
-            p,
-            motor_axle_mean_mps(i, ground, usable),
-        )
-        for i in range(N_WHEELS)
-    )
-    excluded = tuple(h.excluded for h in sensors)
-    raw_slip = [est.slip(v_ref, ground[i], p) for i in range(N_WHEELS)]
-    slip, acc, axle_dead = control_view(raw_slip, accel, excluded)
-
-    mass = state.mass_kg
-    if inp.mcu_valid and not any(excluded):
-        mass = est.mass_update(mass, tb_now, accel, ax, p)
-
-    t_st, t_dy = phase_plane_terms(tb_now, accel, slip, excluded, ax, v_ref, mass, p)
-    gains = p.brake_gain_nm_per_pa
-    demand = tuple(est.pneumatic_torque_nm(supply, gains[i], p) for i in range(N_WHEELS))
-
-    new_state = EstimatorState(True, v_ref, offset, mass, omega, accel, sensors, inp.t_s)
-    out = Estimate(
-        v_ref_mps=v_ref,
-        accel_x_mps2=ax,
-        mass_kg=mass,
-        excluded=excluded,
-        axle_dead=axle_dead,
-        slip=slip,
-        wheel_accel_mps2=acc,
-        t_steady_nm=t_st,
-        t_dyna_nm=t_dy,
-        demand_nm=demand,
-        pneumatic_nm=pneu_now,
-        foot_valve_pressure_pa=supply,
-        braking=braking,
-        abs_allowed=braking and v_ref > p.abs_min_speed_mps,
-        excluded_s=tuple(h.excluded_s for h in sensors),
-    )
-    return new_state, out
+def motor_axle_mean_mps(i: int, ground_mps: Sequence[float], usable: Sequence[bool]) -> tuple:
+    """(mean ground speed of wheel i's axle, True) when it is the motor's (rear, open
+    differential) and the partner's sensor is usable, else (0.0, False)
+    (`ebus_bcu.laws.estimation.check_sensor`)."""
+    if estimation.FRONT[i] or not usable[AXLE_PARTNER[i]]:
+        return 0.0, False
+    return (ground_mps[REAR[0]] + ground_mps[REAR[1]]) / 2.0, True
 
 
-def motor_axle_mean_mps(
-    i: int, ground_mps: Sequence[float], usable: Sequence[bool]
-) -> float | None:
-    """Mean ground speed of wheel i's axle when it is the motor's (rear, open differential)
-    and the partner's sensor is usable, else None (`ebus_bcu.laws.estimation.check_sensor`)."""
-    if i not in REAR or not usable[est.AXLE_PARTNER[i]]:
-        return None
-    return (ground_mps[REAR[0]] + ground_mps[REAR[1]]) / 2.0
+def pneumatic_now_nm(u: Any, p: BcuParams) -> list[float]:
+    """Pneumatic brake torque on each wheel now, from the pressure sensors (input row ``u``)."""
+    out = [0.0] * N_WHEELS
+    for i in range(N_WHEELS):
+        out[i] = pneumatic_torque_nm(u[U_CHAMBER + i], p.brake_gain_nm_per_pa[i], p)
+    return out
 
 
-def pneumatic_now_nm(inp: BcuInputs, p: BcuParams) -> F4:
-    """Pneumatic brake torque on each wheel now, from the pressure sensors."""
-    gains = p.brake_gain_nm_per_pa
-    a, b, c, d = (
-        est.pneumatic_torque_nm(inp.chamber_pressure_pa[i], gains[i], p) for i in range(N_WHEELS)
-    )
-    return (a, b, c, d)
-
-
-def brake_torque_now_nm(inp: BcuInputs, p: BcuParams, pneu_now: F4) -> list[float]:
+def brake_torque_now_nm(u: Any, p: BcuParams, pneu_now: Sequence[float]) -> list[float]:
     """Brake torque on each wheel now: ``pneu_now`` (`pneumatic_now_nm`, from the pressure
     sensors) + the motor's reported share on the rear (0 without a valid MCU status)."""
-    motor_wheel_now = rear_wheel_torque_nm(inp.mcu_actual_torque_nm, p) if inp.mcu_valid else 0.0
-    return [pneu_now[i] + (motor_wheel_now if i in REAR else 0.0) for i in range(N_WHEELS)]
+    valid = u[U_MCU_VALID] != 0.0
+    motor_wheel_now = rear_wheel_torque_nm(u[U_MOTOR], p) if valid else 0.0
+    out = [0.0] * N_WHEELS
+    for i in range(N_WHEELS):
+        out[i] = pneu_now[i] + (0.0 if estimation.FRONT[i] else motor_wheel_now)
+    return out
 
 
 def control_view(
     raw_slip: Sequence[float], accel_mps2: Sequence[float], excluded: Sequence[bool]
-) -> tuple[F4, F4, B4]:
+) -> tuple[list[float], list[float], list[bool]]:
     """(slip, wheel acceleration, axle dead) the strategies act on: a wheel whose sensor is
     excluded takes its axle partner's values; with both excluded the axle is dead."""
-    slip, acc = list(raw_slip), list(accel_mps2)
+    slips = [0.0] * N_WHEELS
+    acc = [0.0] * N_WHEELS
     axle_dead = [False] * N_WHEELS
     for i in range(N_WHEELS):
-        j = est.AXLE_PARTNER[i]
+        j = AXLE_PARTNER[i]
+        slips[i], acc[i] = raw_slip[i], accel_mps2[i]
         if excluded[i] and excluded[j]:
             axle_dead[i] = True
         elif excluded[i]:
-            slip[i], acc[i] = raw_slip[j], accel_mps2[j]
-    return tuple(slip), tuple(acc), tuple(axle_dead)
+            slips[i], acc[i] = raw_slip[j], accel_mps2[j]
+    return slips, acc, axle_dead
 
 
 def phase_plane_terms(
     brake_torque_nm: Sequence[float],
     accel_mps2: Sequence[float],
-    slip: Sequence[float],
+    slips: Sequence[float],
     excluded: Sequence[bool],
     accel_x_mps2: float,
     v_ref_mps: float,
     mass_kg: float,
     p: BcuParams,
-) -> tuple[F4, F4]:
+) -> tuple[list[float], list[float]]:
     """(T_steady, T_dyna) of every wheel, F_x by ``fx_estimator`` (module docstring);
-    ``accel_mps2`` each wheel's own, ``slip`` the control view."""
+    ``accel_mps2`` each wheel's own, ``slips`` the control view."""
     r = p.wheel_radius_m
     decel = max(-accel_x_mps2, 0.0)
-    shares = est.axle_load_shares(decel, p)
+    shares = axle_load_shares(decel, p)
     inertia = p.wheel_inertia_kg_m2
     k_eff = effective_rate_1_s(p.phase_plane_rate_1_s, p.cycle_s, p.phase_plane_discrete)
     t_st, t_dy = [0.0] * N_WHEELS, [0.0] * N_WHEELS
     for i in range(N_WHEELS):
-        if p.fx_estimator == "torque_balance" and not excluded[i]:
+        if p.fx_torque_balance and not excluded[i]:
             # the wheel's own force: J domega = F_x r - T_b  =>  F_x = (T_b + J domega) / r
             fx = max(0.0, (brake_torque_nm[i] + inertia[i] * accel_mps2[i] / r) / r)
         else:
             fx = shares[i] * mass_kg * decel  # measured deceleration x estimated load share
-        tp = phase_plane_torque(fx, decel, slip[i], v_ref_mps, p.slip_target, k_eff, r, inertia[i])
-        t_st[i], t_dy[i] = tp.steady_nm, tp.dyna_nm
-    return tuple(t_st), tuple(t_dy)
+        t_st[i] = steady_torque_nm(fx, decel, slips[i], r, inertia[i])
+        t_dy[i] = dyna_torque_nm(slips[i], p.slip_target, v_ref_mps, r, inertia[i], k_eff)
+    return t_st, t_dy
+
+
+def put_state(
+    y: Any,
+    v_ref_mps: float,
+    offset_mps2: float,
+    mass_kg: float,
+    omega: Sequence[float],
+    accel: Sequence[float],
+    t_s: float,
+) -> None:
+    """The new state's row ``y`` but the sensors' health (`check_sensor` wrote it)."""
+    y[S_INITIALISED] = 1.0
+    y[S_V_REF] = v_ref_mps
+    y[S_OFFSET] = offset_mps2
+    y[S_MASS] = mass_kg
+    for i in range(N_WHEELS):
+        y[S_OMEGA + i] = omega[i]
+        y[S_ACCEL + i] = accel[i]
+    y[S_T] = t_s
+
+
+def put_estimate(
+    out: Any,
+    v_ref_mps: float,
+    accel_x_mps2: float,
+    mass_kg: float,
+    excluded: Sequence[bool],
+    axle_dead: Sequence[bool],
+    slip: Sequence[float],
+    wheel_accel_mps2: Sequence[float],
+    t_steady_nm: Sequence[float],
+    t_dyna_nm: Sequence[float],
+    demand_nm: Sequence[float],
+    pneumatic_nm: Sequence[float],
+    foot_valve_pressure_pa: float,
+    braking: bool,
+    abs_allowed: bool,
+    excluded_s: Sequence[float],
+) -> None:
+    """The `Estimate` row ``out``, by its fields' names (booleans as 1.0 and 0.0)."""
+    out[E_V_REF] = v_ref_mps
+    out[E_AX] = accel_x_mps2
+    out[E_MASS] = mass_kg
+    out[E_SUPPLY] = foot_valve_pressure_pa
+    out[E_BRAKING] = 1.0 if braking else 0.0
+    out[E_ABS_ALLOWED] = 1.0 if abs_allowed else 0.0
+    for i in range(N_WHEELS):
+        out[E_EXCLUDED + i] = 1.0 if excluded[i] else 0.0
+        out[E_AXLE_DEAD + i] = 1.0 if axle_dead[i] else 0.0
+        out[E_SLIP + i] = slip[i]
+        out[E_WHEEL_ACCEL + i] = wheel_accel_mps2[i]
+        out[E_T_STEADY + i] = t_steady_nm[i]
+        out[E_T_DYNA + i] = t_dyna_nm[i]
+        out[E_DEMAND + i] = demand_nm[i]
+        out[E_PNEUMATIC + i] = pneumatic_nm[i]
+        out[E_EXCLUDED_S + i] = excluded_s[i]
+
+
+KERNEL = kernels.Kernel(
+    estimate_cycle,
+    (estimation, phase_plane, common, sys.modules[__name__]),
+    "the BCU's estimate stage",
+    hashed=(records, _params_module),
+)
+
+
+def warm() -> float:
+    """Compile the kernel, or load it from numba's cache, now (scripts/test.sh runs this, so that
+    parallel workers do not compile it each); returns the seconds it took."""
+    from ebus_bcu.params import load_bcu_params
+
+    t0 = time.perf_counter()
+    p = load_bcu_params()
+    inp = records.BcuInputs(0.0, (0.0,) * N_WHEELS, (0.0,) * N_WHEELS, 0.0, 0.0, 0.0)
+    KERNEL.call(
+        np.array(state_row(EstimatorState())),
+        np.array(input_row(inp)),
+        params_view(p, True),
+        np.empty(STATE_SIZE),
+        np.empty(ESTIMATE_SIZE),
+    )
+    return time.perf_counter() - t0

@@ -31,6 +31,9 @@ from typing import Any
 PACKAGE = "ebus_bcu"
 PARAMS_CLASS = "BcuParams"
 ESTIMATE_CLASS = "Estimate"
+#: the estimate stage's kernel body, and the call in it that writes the `Estimate` row by field
+ESTIMATE_BODY = "_estimate"
+ESTIMATE_WRITER = "put_estimate"
 BCU_PREFIX = "bcu."
 
 
@@ -139,14 +142,16 @@ def _callee(call: ast.expr, glb: dict[str, Any]) -> Any:
 @cache
 def _field_functions() -> dict[Any, frozenset[str]]:
     """The estimate stage's helpers whose results only become `Estimate` fields: function ->
-    those fields (``t_st, t_dy = phase_plane_terms(...)``, used nowhere but in ``Estimate(...)``)."""
+    those fields (``t_st, t_dy = phase_plane_terms(...)``, used nowhere but in the kernel's
+    ``put_estimate(out, field=name, ...)``)."""
     from ebus_bcu.stages import estimate as stage
 
-    tree = _tree(stage.estimate)
+    body = getattr(stage, ESTIMATE_BODY)
+    tree = _tree(body)
     built = next(
         n
         for n in ast.walk(tree)
-        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == ESTIMATE_CLASS
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == ESTIMATE_WRITER
     )
     field_of = {  # variable name -> the field it becomes
         kw.value.id: kw.arg for kw in built.keywords if isinstance(kw.value, ast.Name)
@@ -162,7 +167,7 @@ def _field_functions() -> dict[Any, frozenset[str]]:
             continue
         t = n.targets[0]
         names = [e.id for e in t.elts] if isinstance(t, ast.Tuple) else [getattr(t, "id", "")]
-        func = _callee(n.value, stage.estimate.__globals__)
+        func = _callee(n.value, body.__globals__)
         if _ours(func) and all(x in field_of and not loads.get(x) for x in names):
             out[func] = frozenset(field_of[x] for x in names)
     return out
