@@ -43,9 +43,10 @@ def available() -> bool:
     (``EBUS_COMPILED=0``; ``=1`` forces it on; unset, a command's `preferred` choice)."""
     global numba, _OLD_SWITCH
     switch = os.environ.get(ENV_SWITCH)
-    if _OLD_SWITCH and _OLD_SWITCH in os.environ:
-        print(f"ebus: {_OLD_SWITCH} is ignored: {ENV_SWITCH} replaces it", file=sys.stderr)
-        _OLD_SWITCH = ""  # said once
+    if _OLD_SWITCH:  # looked for once (a kernel asks every call)
+        if _OLD_SWITCH in os.environ:
+            print(f"ebus: {_OLD_SWITCH} is ignored: {ENV_SWITCH} replaces it", file=sys.stderr)
+        _OLD_SWITCH = ""
     if switch == "0" or (switch is None and _preferred is False):
         return False
     if numba is None:
@@ -164,7 +165,7 @@ class Kernel:
     def call(self, *args: Any) -> Any:
         """The compiled kernel on ``args`` (its entry point kept per the arguments' Python types:
         a caller passes the same kinds of argument every call)."""
-        key = tuple(type(a) for a in args)
+        key = tuple(map(type, args))
         entry = self._entries.get(key)
         if entry is not None:
             return entry(args)

@@ -36,6 +36,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import inspect
+import operator
 import sys
 import time
 from typing import TYPE_CHECKING, Any
@@ -225,13 +226,18 @@ def state_record(row: Sequence[float]) -> EstimatorState:
 def input_row(inp: BcuInputs) -> list[float]:
     """The inputs the stage reads as a row (`INPUT_OFFSETS`; flags as floats)."""
     row: list[float] = []
-    for name in INPUT_OFFSETS:
-        v = getattr(inp, name)
-        if isinstance(v, tuple | list):
-            row += [float(e) for e in v]
+    for v, wide in zip(_INPUTS(inp), _INPUT_WIDE, strict=True):
+        if wide:
+            row += map(float, v)
         else:
             row.append(float(v))
     return row
+
+
+_INPUTS = operator.attrgetter(*INPUT_OFFSETS)  # the inputs' values in the row's order
+_INPUT_WIDE = tuple(
+    _WIDTH[str(f.type)] > 1 for f in dataclasses.fields(records.BcuInputs) if f.name in INPUT_FIELDS
+)
 
 
 def _flags(row: Sequence[float], at: int) -> tuple[bool, bool, bool, bool]:
