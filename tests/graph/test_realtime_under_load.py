@@ -8,11 +8,17 @@ three quarters to keep real time: ECU timers slip by tens of ms and the rig (the
 slots. Before the rig held its steps for the ECUs' answers (ebus_plant.plant_node, `_on_timer`)
 two thirds of its steps used the commands of the sample before, and wet stops took 22.7-23.9 m
 against 20.85 m in lockstep (+9 to +15 %); held, the loaded runs measured 20.8-21.0 m.
+
+A realtime stop is not reproducible: with the valves' hold band, stops of one configuration
+spread by about +-5 % (tests/graph/test_can_bridge_hil_step.py measures it), so the distance is
+the median of RUNS loaded stops, each with the bound on its wheel lock; the first run's
+diagnostics and summary are checked in full.
 """
 
 from __future__ import annotations
 
 import re
+import statistics
 
 import pytest
 
@@ -26,7 +32,8 @@ from helpers.load import busy_cores
 pytestmark = pytest.mark.serial
 
 SCENARIO = "wet_asphalt_50_laden"
-DISTANCE_REL = 0.05  # the issue's bound
+DISTANCE_REL = 0.05  # the issue's bound, on the median of RUNS stops
+RUNS = 3
 
 
 def last_values_per_node(path) -> dict[str, dict[str, str]]:
@@ -45,15 +52,21 @@ def lockstep():
 
 def test_realtime_run_with_every_core_busy_stops_like_lockstep(lockstep, tmp_path):
     out = tmp_path / "loaded.mcap"
-    with busy_cores(max_s=120.0) as load:
-        o = run_scenario(SCENARIO, "proposed", out=out, mode="realtime")
-    assert load.outlived, "a spinner ended before the run: the run was not fully under load"
+    runs = []
+    with busy_cores(max_s=240.0) as load:
+        for i in range(RUNS):
+            kw = {"out": out} if i == 0 else {}
+            runs.append(run_scenario(SCENARIO, "proposed", mode="realtime", **kw))
+    assert load.outlived, "a spinner ended before the runs: they were not fully under load"
     assert len(load.iterations) == len(load.processes) and min(load.iterations) > 0
 
-    assert o.metrics["stopped"]
-    d, ref = o.metrics["stopping_distance_m"], lockstep.metrics["stopping_distance_m"]
-    assert d == pytest.approx(ref, rel=DISTANCE_REL), (d, ref, o.timing)
-    assert o.metrics["wheel_lock_s"] <= 0.1
+    for r in runs:
+        assert r.metrics["stopped"]
+        assert r.metrics["wheel_lock_s"] <= 0.1, r.metrics["wheel_lock_s"]
+    ds = [r.metrics["stopping_distance_m"] for r in runs]
+    ref = lockstep.metrics["stopping_distance_m"]
+    assert statistics.median(ds) == pytest.approx(ref, rel=DISTANCE_REL), (ds, ref)
+    o = runs[0]
 
     # the deadline misses are on /diagnostics: the rig's and each ECU's counters
     recorded = last_values_per_node(out)
