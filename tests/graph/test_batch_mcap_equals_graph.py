@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import pytest
@@ -30,6 +29,7 @@ from ebus_sim.cli import main
 from ebus_sim.config.scenario import load
 from ebus_sim.engines.runner import run_scenario
 from ebus_sim.recording.reader import read_messages
+from helpers.mcap_oracle import plain
 
 CUT_S = 3.0
 CYCLES = round(CUT_S / 0.01) + 1  # cycles 0..300: the run ends at duration_s
@@ -55,22 +55,6 @@ def runs(scenario_file, tmp_path_factory, domain_id) -> dict[str, Any]:
         "graph": run_scenario(ref, "proposed", d / "graph.mcap", domain_id=domain_id),
         "batch": run_scenario(ref, "proposed", d / "batch.mcap", engine="batch"),
     }
-
-
-def plain(value: Any) -> Any:
-    """A decoded message as nested dicts and lists (NaN as a marker, so NaN equals NaN).
-    mcap-ros2's message classes keep their fields in ``__slots__`` (``vars`` is empty)."""
-    if isinstance(value, SimpleNamespace):
-        return {"_type": type(value).__name__} | {
-            k: plain(getattr(value, k)) for k in type(value).__slots__
-        }
-    if isinstance(value, bytes | bytearray):
-        return list(value)
-    if isinstance(value, list | tuple):
-        return [plain(v) for v in value]
-    if isinstance(value, float) and math.isnan(value):
-        return "NaN"
-    return value
 
 
 def file_layout(path: Path) -> tuple[Any, ...]:

@@ -1,9 +1,13 @@
-"""Summaries of a recording by our reader and by an independent one (rosbags), to compare."""
+"""Summaries of a recording by our reader and by an independent one (rosbags), to compare; a
+decoded message as plain data, to compare field by field."""
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
 
 from ebus_sim.recording.reader import iter_messages
 
@@ -32,3 +36,19 @@ def rosbags_topic_summary(path: str | os.PathLike) -> dict[str, tuple[int, int, 
             reader.deserialize(raw, conn.msgtype)
             times.setdefault(conn.topic, []).append(t_ns)
     return {t: (len(v), v[0], v[-1]) for t, v in times.items()}
+
+
+def plain(value: Any) -> Any:
+    """A decoded message as nested dicts and lists (NaN as a marker, so NaN equals NaN).
+    mcap-ros2's message classes keep their fields in ``__slots__`` (``vars`` is empty)."""
+    if isinstance(value, SimpleNamespace):
+        return {"_type": type(value).__name__} | {
+            k: plain(getattr(value, k)) for k in type(value).__slots__
+        }
+    if isinstance(value, bytes | bytearray):
+        return list(value)
+    if isinstance(value, list | tuple):
+        return [plain(v) for v in value]
+    if isinstance(value, float) and math.isnan(value):
+        return "NaN"
+    return value

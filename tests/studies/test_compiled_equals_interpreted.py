@@ -9,8 +9,6 @@ with their MCAPs; the long suite (``slow``) every shipped scenario with every st
 from __future__ import annotations
 
 import json
-import math
-from types import SimpleNamespace
 from typing import Any
 
 import pytest
@@ -20,19 +18,7 @@ from ebus_plant import compiled
 from ebus_sim.config.scenario import shipped_scenarios
 from ebus_sim.engines.runner import run_scenario
 from ebus_sim.recording.reader import read_messages
-
-
-def plain(value: Any) -> Any:
-    """A decoded message as nested dicts and lists (NaN as a marker, so NaN equals NaN)."""
-    if isinstance(value, SimpleNamespace):
-        return {k: plain(getattr(value, k)) for k in type(value).__slots__}
-    if isinstance(value, bytes | bytearray):
-        return list(value)
-    if isinstance(value, list | tuple):
-        return [plain(v) for v in value]
-    if isinstance(value, float) and math.isnan(value):
-        return "NaN"
-    return value
+from helpers.mcap_oracle import plain
 
 
 def both(monkeypatch, name: str, strategy: str, tmp_path=None) -> dict[str, Any]:
