@@ -208,7 +208,9 @@ def small_chunks(tmp_path_factory) -> dict[str, Path]:
     files = {}
     for key, cls in (("packed", BatchRecording), ("reference", ReferenceBatchRecording)):
         files[key] = d / f"{key}.mcap"
-        with cls(files[key], metadata, chunk_size=SMALL_CHUNK) as recording:
+        # chunks by size alone: a chunk open 1 s of wall time is written out too (the writer's
+        # bound for a killed run), which a loaded machine reached in 1 CI run
+        with cls(files[key], metadata, chunk_size=SMALL_CHUNK, max_chunk_age_s=None) as recording:
             run_batch(scenario, "proposed", recording=recording)
     return files
 

@@ -82,7 +82,7 @@ from ebus_msgs_py.topics import (
 from ebus_plant.ros_messages import BODY_FRAME, ROAD_FRAME, io_messages, truth_messages
 from ebus_sim.recording.cdr import ENCAPSULATION, CdrWriter, RecordLayout
 from ebus_sim.recording.mcap_stream import message_record
-from ebus_sim.recording.writer import DEFAULT_CHUNK_SIZE, McapWriter
+from ebus_sim.recording.writer import DEFAULT_CHUNK_SIZE, DEFAULT_MAX_CHUNK_AGE_S, McapWriter
 from ebus_vcu.vcu_node import VcuNode
 
 #: The ECU node classes by node name: their ``io_messages`` build the /io outputs.
@@ -96,15 +96,17 @@ _NS_PER_S = 1_000_000_000
 
 class _Recording:
     """What both recordings share: the file, its metadata and channels, the node counters.
-    ``chunk_size``: the writer's (uncompressed bytes; tests cut files with small chunks)."""
+    ``chunk_size``, ``max_chunk_age_s``: the writer's (uncompressed bytes, wall seconds; tests
+    cut files with small chunks, and test chunking by size alone)."""
 
     def __init__(
         self,
         path: str | os.PathLike,
         metadata: Mapping[str, Any] | None = None,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
+        max_chunk_age_s: float | None = DEFAULT_MAX_CHUNK_AGE_S,
     ) -> None:
-        self.writer = McapWriter(path, chunk_size=chunk_size)
+        self.writer = McapWriter(path, chunk_size=chunk_size, max_chunk_age_s=max_chunk_age_s)
         self.writer.add_ebus_metadata(**dict(metadata or {}))
         self.writer.add_table_topics(TOPIC_TABLE)
         self._node_counters = dict.fromkeys(NODE_COUNTERS, 0)
@@ -310,8 +312,9 @@ class BatchRecording(_Recording):
         path: str | os.PathLike,
         metadata: Mapping[str, Any] | None = None,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
+        max_chunk_age_s: float | None = DEFAULT_MAX_CHUNK_AGE_S,
     ) -> None:
-        super().__init__(path, metadata, chunk_size)
+        super().__init__(path, metadata, chunk_size, max_chunk_age_s)
         w = self.writer
         layout = RecordLayout()
         for topic, build, _ in FIXED:
