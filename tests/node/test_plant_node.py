@@ -175,6 +175,9 @@ class LateEcus:
             )
 
 
+# wall-clock timing is its subject (a 25 ms late answer inside the hold): run alone, after the
+# parallel part (scripts/test.sh); on a machine at load 8 the answer came after the hold once
+@pytest.mark.serial
 @pytest.mark.parametrize(
     ("last", "waits", "misses"),
     [
