@@ -14,7 +14,9 @@ cut to ``--cycles`` cycles (default 3) to keep the trace short. Then:
 - rooms visited: the visits in order (a room visited twice counts twice);
 - climbs: visits that go up a row of the layer table of docs/ARCHITECTURE.md from the visit
   before (the cycle loop counts as layer 2, the ECUs and the plant);
-- returns: visits of a room already visited and left before.
+- returns: visits of a room already visited and left before;
+- the parameter handling: how often a parameter file is read, a calibration loaded, a node's
+  flat parameters split and frame faults parsed from JSON, and from which rooms.
 
 A measurement, not a test: it prints, it does not assert. ``--calls`` also prints, per visit,
 the first function called in it.
@@ -32,6 +34,13 @@ ROOT = Path(__file__).resolve().parents[1]
 OURS = ("ebus_msgs_py", "ebus_plant", "ebus_bcu", "ebus_mcu", "ebus_vcu", "ebus_sim")
 LOOP = "[cycle loop]"
 LOOP_LAYER = 2
+#: The parameter handling whose calls are counted, with the rooms that call it.
+HANDLING = {
+    ("ebus_msgs_py.params", "read_params_file"): "parameter file read",
+    ("ebus_msgs_py.params", "load"): "calibration loaded",
+    ("ebus_msgs_py.run_params", "split_run_params"): "flat parameters split",
+    ("ebus_msgs_py.ecu_runtime", "parse_frame_faults"): "frame faults parsed from JSON",
+}
 
 
 def layer_table() -> list[tuple[int, str]]:
@@ -69,10 +78,20 @@ def _depth(frame, top: str) -> int:
     return depth
 
 
-def record(run, top: str, max_depth: int | None) -> list[tuple[str, str]]:
+def _caller(frame) -> str:
+    """The module of the nearest of our frames that called ``frame``."""
+    frame = frame.f_back
+    while frame is not None and not _ours(frame):
+        frame = frame.f_back
+    return frame.f_globals["__name__"] if frame is not None else ""
+
+
+def record(run, top: str, max_depth: int | None) -> tuple[list[tuple[str, str]], list]:
     """(module, function) of every call into our modules while ``run()`` runs, at most
-    ``max_depth`` of our frames below function ``top`` (None: at any depth)."""
+    ``max_depth`` of our frames below function ``top`` (None: at any depth); and (function,
+    calling module) of every call (at any depth) of the parameter handling, `HANDLING`."""
     calls: list[tuple[str, str]] = []
+    handling: list[tuple[tuple[str, str], str]] = []
     importing = [0]
 
     def profile(frame, event, _arg) -> None:
@@ -84,15 +103,18 @@ def record(run, top: str, max_depth: int | None) -> list[tuple[str, str]]:
             return
         if event != "call" or importing[0] or not _ours(frame):
             return
+        func = (frame.f_globals["__name__"], code.co_qualname)
+        if func in HANDLING:
+            handling.append((func, _caller(frame)))
         if max_depth is None or _depth(frame, top) <= max_depth:
-            calls.append((frame.f_globals["__name__"], code.co_qualname))
+            calls.append(func)
 
     sys.setprofile(profile)
     try:
         run()
     finally:
         sys.setprofile(None)
-    return calls
+    return calls, handling
 
 
 def fold_loop(calls: list[tuple[str, str]]) -> list[tuple[str, str]]:
@@ -140,7 +162,7 @@ def main() -> None:
 
     # the loop's exit test ends the run after --cycles cycles (no validation: same scenario)
     cut = scenario.model_copy(update={"duration_s": (args.cycles - 1) * CYCLE_S})
-    calls = record(lambda: run_batch(cut, args.strategy), "run_batch", args.depth)
+    calls, handling = record(lambda: run_batch(cut, args.strategy), "run_batch", args.depth)
     path = visits(fold_loop(calls))
     table = layer_table()
     rooms = [r for r, _ in path]
@@ -151,6 +173,11 @@ def main() -> None:
     n, climbs, returns = figures(rooms, table)
     print(f"\n{args.scenario} / {args.strategy}: {n} rooms visited ({len(set(rooms))} distinct), ")
     print(f"climbs back up a layer {climbs} times, returns to a room it had left {returns} times")
+    print("\nparameter handling (calls at any depth, and the rooms that make them):")
+    for func, what in HANDLING.items():
+        by = sorted({c for f, c in handling if f == func})
+        n_calls = sum(1 for f, _ in handling if f == func)
+        print(f"  {what}: {n_calls}" + (f"  (from {', '.join(by)})" if by else ""))
 
 
 if __name__ == "__main__":
