@@ -22,7 +22,7 @@ everywhere. In cycle ``n`` at ``t_ns``:
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 from ebus_msgs_py.can import CanEncodeError
@@ -33,11 +33,14 @@ DIAG_EVERY_CYCLES = 100  # /diagnostics period (1 s), and at once when the annou
 DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
 
 
+def frame_faults(items: Iterable[Mapping[str, Any]]) -> list[FrameFault]:
+    """Frame faults from their specs (mappings of FrameFault's fields, as a scenario has them)."""
+    return [FrameFault(**item) for item in items]
+
+
 def parse_frame_faults(text: str) -> list[FrameFault]:
     """Frame faults from a ``can_faults`` JSON parameter (a list of mappings; "" for none)."""
-    if not text:
-        return []
-    return [FrameFault(**item) for item in json.loads(text)]
+    return frame_faults(json.loads(text)) if text else []
 
 
 def e2e_params_of(app: Any) -> E2EParams:

@@ -4,14 +4,15 @@ Pure (no rclpy). A node's parameters are its calibration (a params dataclass, `p
 a few run parameters: how it runs (``mode``, the graph start-up) and what the scenario sets on
 it (faults, and for the plant the scenario itself). They are defined once, here and in
 `ebus_plant.scenario_wiring`: the nodes declare them from these tables
-(`ebus_msgs_py.ecu_node.declare_run_params`) and the batch engine splits a node's flat
-parameters with `split_run_params` before it loads the calibration, so neither spells the
-names again.
+(`ebus_msgs_py.ecu_node.declare_run_params`); what a run sets on an ECU is also typed
+(`EcuRun`, which the batch engine takes as it is), and `EcuRun.run_params` is its flat view, the
+ROS parameters the node declares.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import json
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,6 +60,30 @@ ECU_RUN_PARAMS = (
         "dropped (multi-process realtime runs only)",
     ),
 )
+
+
+_ECU_DEFAULT = {p.name: p.default for p in ECU_RUN_PARAMS}
+
+
+@dataclass(frozen=True)
+class EcuRun:
+    """What a run sets on an ECU, typed: the scenario's frame faults on its transmit side (as
+    mappings of FrameFault's fields) and its node_stop fault."""
+
+    can_faults: Sequence[Mapping[str, Any]] = ()
+    stop_at_s: float = _ECU_DEFAULT["stop_at_s"]
+    stop_kill: bool = _ECU_DEFAULT["stop_kill"]
+
+    def run_params(self) -> dict[str, Any]:
+        """Its flat view: the ECU node's run parameters it sets (``stop_kill`` only when set:
+        recordings of other runs keep their parameters)."""
+        out: dict[str, Any] = {
+            "can_faults": json.dumps(self.can_faults),
+            "stop_at_s": self.stop_at_s,
+        }
+        if self.stop_kill:
+            out["stop_kill"] = True
+        return out
 
 
 def check_choice(node: str, p: RunParam, value: Any) -> None:
