@@ -49,7 +49,7 @@ from ebus_msgs_py.topics import (
 from ebus_plant.params import PlantParams
 from ebus_plant.rig import RigScheduler
 from ebus_plant.ros_messages import io_messages, truth_messages
-from ebus_plant.scenario_wiring import PLANT_RUN_PARAMS, wire_plant
+from ebus_plant.scenario_wiring import PLANT_RUN_PARAMS, PlantScenario, wire_plant
 
 PUBLISHED = (
     CLOCK,
@@ -89,7 +89,7 @@ class PlantNode(Node):
         self.mode = run["mode"]
         self.wait_for_graph = run["wait_for_graph"]
         self.expect_recorders = run["expect_recorders"]
-        self.plant = wire_plant(declare_plant_parameters(self), run)
+        self.plant = wire_plant(declare_plant_parameters(self), PlantScenario.from_run_params(run))
         self.sim = self.plant.sim
         self.pubs = {
             t.name: self.create_publisher(t.msg_class, t.relative, t.qos_profile) for t in PUBLISHED
