@@ -1,8 +1,12 @@
 """The parameters of every node for one run: the parameter files, the scenario and overrides.
 
 Parameter files are ROS 2 ``--params-file`` YAML in ebus_abs_ws/params/ (``plant_<load>.yaml``,
-``bcu.yaml``, ``mcu.yaml``, ``vcu.yaml``); `node_parameters` reads them flat (ROS dotted names)
-with ebus_msgs_py.params, the one loader every node uses, and adds what the scenario sets. Overrides (``{node: {parameter: value}}``) come from
+``bcu.yaml``, ``mcu.yaml``, ``vcu.yaml``). `resolve` is the one place they are read, overridden
+and joined with what the scenario sets: it gives every node's parameters typed
+(`RunParameters`: PlantParams, BcuParams, McuParams, VcuParams, the plant's `PlantScenario` and
+each ECU's `EcuRun`), which the batch engine takes as they are. The graph's nodes take ROS
+parameters (flat name -> value): `RunParameters.ros` is that view (`node_parameters`, recorded
+in a recording's metadata too). Overrides (``{node: {parameter: value}}``) come from
 ``--param NODE.NAME=VALUE`` (`parse_overrides`, one value each) or `ebus sweep` (`parse_param`,
 a list of values).
 """
@@ -12,17 +16,27 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from ebus_msgs_py import params as node_params
-from ebus_msgs_py.params import apply_overrides, read_params_file
+from ebus_msgs_py.params import apply_overrides, read_params_file, to_ros
 from ebus_sim.config.scenario import Scenario, workspace_dir
 
+if TYPE_CHECKING:
+    from ebus_bcu.params import BcuParams
+    from ebus_mcu.params import McuParams
+    from ebus_msgs_py.run_params import EcuRun
+    from ebus_plant.params import PlantParams
+    from ebus_plant.scenario_wiring import PlantScenario
+    from ebus_vcu.params import VcuParams
+
 NODES = ("plant", "bcu", "mcu", "vcu")
+ECUS = ("bcu", "mcu", "vcu")
 
 #: Node parameters every run sets itself (`node_parameters`), so that an override of one would
 #: be replaced unseen: NODE.NAME -> what sets it instead, as (the option of `ebus run` and
@@ -47,45 +61,88 @@ def param_files(scenario: Scenario) -> dict[str, Path]:
     }
 
 
+@dataclass(frozen=True)
+class RunParameters:
+    """Every node's parameters for one run, resolved once and typed (`resolve`)."""
+
+    mode: str  # every node's: lockstep | realtime
+    plant: PlantParams
+    bcu: BcuParams
+    mcu: McuParams
+    vcu: VcuParams
+    plant_scenario: PlantScenario  # what the scenario sets on the plant
+    ecu_runs: Mapping[str, EcuRun]  # "bcu" | "mcu" | "vcu" -> what the scenario sets on it
+
+    def ros(self) -> dict[str, dict[str, Any]]:
+        """The flat view: every node's ROS parameters ({node: {name: value}}), as the graph's
+        nodes take them and a recording's metadata holds them."""
+        out = {node: to_ros(getattr(self, node)) | {"mode": self.mode} for node in NODES}
+        out["plant"] |= self.plant_scenario.run_params()
+        for node in ECUS:
+            out[node] |= self.ecu_runs[node].run_params()
+        # The ECUs do not set use_sim_time: in lockstep their cycle time comes from the gate
+        # (the stamps of their inputs), and a /clock subscription per ECU would cost three extra
+        # rclpy callbacks per cycle for nothing but log time stamps.
+        return out
+
+    def ros_json(self) -> str:
+        """The flat view as a recording's metadata holds it (JSON, keys sorted)."""
+        return json.dumps(self.ros(), sort_keys=True, default=str)
+
+
+def resolve(
+    scenario: Scenario,
+    strategy: str,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    mode: str = "lockstep",
+) -> RunParameters:
+    """Every node's parameters for one run: the parameter files, ``overrides`` and the
+    scenario, each node's calibration loaded (checked) by the one loader.
+
+    ``overrides`` ({node: {parameter: value}}, e.g. from `ebus sweep`) replace file values; an
+    override of a parameter the file does not have is refused, naming it.
+    """
+    from ebus_msgs_py.run_params import EcuRun
+    from ebus_plant.scenario_wiring import PlantScenario
+
+    files = param_files(scenario)
+    values = {node: read_params_file(files[node], node) for node in NODES}
+    for node, given in (overrides or {}).items():
+        if node not in values:
+            raise ValueError(f"override for unknown node {node!r} (nodes: {', '.join(NODES)})")
+        values[node] = apply_overrides(values[node], given, node, files[node].name)
+    values["bcu"]["strategy"] = strategy
+    classes = _node_classes()
+    calibration = {node: node_params.load(classes[node], values[node]) for node in NODES}
+    plant_scenario = PlantScenario(
+        initial_speed_kmh=float(scenario.initial_speed_kmh),
+        road=scenario.road.spec(),
+        driver=scenario.driver.model_dump(),
+        duration_s=float(scenario.duration_s),
+        sensor_faults=scenario.stuck_sensors(),
+        modulator_faults=scenario.modulator_faults(),
+        supply_faults=scenario.supply_faults(),
+        can_faults=scenario.frame_faults_of("BMS"),
+    )
+    ecu_runs = {
+        node: EcuRun(
+            can_faults=scenario.frame_faults_of(node.upper()),
+            stop_at_s=float(scenario.stop_at_s(node)),
+            stop_kill=scenario.kills(node),
+        )
+        for node in ECUS
+    }
+    return RunParameters(mode, **calibration, plant_scenario=plant_scenario, ecu_runs=ecu_runs)
+
+
 def node_parameters(
     scenario: Scenario,
     strategy: str,
     mode: str,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Every parameter of every node for one run: the parameter files plus the scenario.
-
-    ``overrides`` ({node: {parameter: value}}, e.g. from `ebus sweep`) replace file values; an
-    override of a parameter the file does not have is refused, naming it.
-    """
-    files = param_files(scenario)
-    params = {node: read_params_file(files[node], node) for node in NODES}
-    for node, values in (overrides or {}).items():
-        if node not in params:
-            raise ValueError(f"override for unknown node {node!r} (nodes: {', '.join(NODES)})")
-        params[node] = apply_overrides(params[node], values, node, files[node].name)
-    for node in NODES:
-        params[node]["mode"] = mode
-    p = params["plant"]
-    p["initial_speed_kmh"] = float(scenario.initial_speed_kmh)
-    p["road"] = json.dumps(scenario.road.spec())
-    p["driver"] = json.dumps(scenario.driver.model_dump())
-    p["duration_s"] = float(scenario.duration_s)
-    p["sensor_faults"] = json.dumps(scenario.stuck_sensors())
-    p["modulator_faults"] = json.dumps(scenario.modulator_faults())
-    if scenario.supply_faults():  # only then: recordings of other runs keep their parameters
-        p["supply_faults"] = json.dumps(scenario.supply_faults())
-    p["can_faults"] = json.dumps(scenario.frame_faults_of("BMS"))
-    params["bcu"]["strategy"] = strategy
-    for node in ("bcu", "mcu", "vcu"):
-        params[node]["can_faults"] = json.dumps(scenario.frame_faults_of(node.upper()))
-        params[node]["stop_at_s"] = float(scenario.stop_at_s(node))
-        if scenario.kills(node):  # only then: recordings of other runs keep their parameters
-            params[node]["stop_kill"] = True
-    # The ECUs do not set use_sim_time: in lockstep their cycle time comes from the gate (the
-    # stamps of their inputs), and a /clock subscription per ECU would cost three extra rclpy
-    # callbacks per cycle for nothing but log time stamps.
-    return params
+    """Every parameter of every node for one run, flat (ROS names): `resolve`'s `ros` view."""
+    return resolve(scenario, strategy, overrides, mode).ros()
 
 
 def check_overrides(scenario: Scenario, overrides: Mapping[str, Mapping[str, Any]]) -> None:
@@ -124,8 +181,8 @@ def write_params_file(path: Path, node: str, values: Mapping[str, Any]) -> None:
 
 
 def run_parameters_json(scenario: Scenario, strategy: str, mode: str, overrides=None) -> str:
-    params = node_parameters(scenario, strategy, mode, overrides)
-    return json.dumps(params, sort_keys=True, default=str)
+    """Every node's flat parameters as a recording's metadata holds them (`RunParameters.ros_json`)."""
+    return resolve(scenario, strategy, overrides, mode).ros_json()
 
 
 def parse_param(text: str) -> tuple[str, str, list[Any]]:
