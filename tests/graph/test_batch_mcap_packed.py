@@ -30,6 +30,7 @@ from mcap_ros2.decoder import DecoderFactory
 from test_batch_mcap_equals_graph import file_layout, plain
 
 from ebus_msgs_py.topics import DIAGNOSTICS, TOPIC_TABLE
+from ebus_sim.config.parameters import run_parameters_json
 from ebus_sim.config.scenario import Scenario, load
 from ebus_sim.engines.batch import run_batch
 from ebus_sim.engines.runner import _metadata
@@ -62,7 +63,7 @@ def pair(request, tmp_path_factory) -> dict[str, Path]:
     name, strategy, seconds = request.param
     d = tmp_path_factory.mktemp(name)
     scenario, text = cut(name, seconds, d)
-    metadata = _metadata(scenario, text, strategy, "lockstep", None)
+    metadata = _metadata(text, strategy, run_parameters_json(scenario, strategy, "lockstep"))
     files = {}
     for key, cls in (("packed", BatchRecording), ("reference", ReferenceBatchRecording)):
         files[key] = d / f"{key}.mcap"
@@ -204,7 +205,7 @@ def small_chunks(tmp_path_factory) -> dict[str, Path]:
     """The first second of the wet stop recorded both ways with small chunks."""
     d = tmp_path_factory.mktemp("small_chunks")
     scenario, text = cut("wet_asphalt_50_laden", 1.0, d)
-    metadata = _metadata(scenario, text, "proposed", "lockstep", None)
+    metadata = _metadata(text, "proposed", run_parameters_json(scenario, "proposed", "lockstep"))
     files = {}
     for key, cls in (("packed", BatchRecording), ("reference", ReferenceBatchRecording)):
         files[key] = d / f"{key}.mcap"

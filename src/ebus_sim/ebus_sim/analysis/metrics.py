@@ -350,15 +350,14 @@ class _RunPlant:
         if not isinstance(plant, Mapping) or "road" not in plant:
             return cls(why="the run's plant parameters (road, calibration) are not recorded")
         from ebus_msgs_py.params import ParameterError
-        from ebus_msgs_py.run_params import split_run_params
-        from ebus_plant.params import load_plant_params
-        from ebus_plant.scenario_wiring import PLANT_RUN_PARAMS
+        from ebus_plant.scenario_wiring import plant_calibration_of
 
         road = plant["road"]
         road = json.loads(road) if isinstance(road, str) else road
-        _, calibration = split_run_params(plant, PLANT_RUN_PARAMS)
+        if run.plant_params is not None:  # handed over by the engine: nothing to load
+            return cls(run.plant_params, road)
         try:
-            params = load_plant_params(calibration)
+            params = plant_calibration_of(plant)
         except ParameterError as exc:  # e.g. a recording made with other parameter names
             return cls(road=road, why=f"the run's plant parameters do not load: {exc}")
         return cls(params, road)

@@ -89,6 +89,9 @@ class RunSeries:
     # Every node's parameters of the run ({node: {name: value}}, as in the recording's
     # metadata): the plant's calibration and road for the metrics that need them (k_M).
     parameters: Mapping[str, Any] | None = None
+    # The run's plant calibration (ebus_plant.params.PlantParams) when the engine hands it over
+    # (the batch engine); else the metrics load it from ``parameters``.
+    plant_params: Any = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t_s).shape[0]

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,21 +20,18 @@ import numpy as np
 
 from ebus_bcu.app import DEENERGISED as BCU_DEAD
 from ebus_bcu.app import BcuApp, BcuIoInputs
-from ebus_bcu.params import load_bcu_params
 from ebus_mcu.app import DEENERGISED as MCU_DEAD
 from ebus_mcu.app import McuApp, McuIoInputs
-from ebus_mcu.params import load_mcu_params
-from ebus_msgs_py.ecu_runtime import EcuRuntime, parse_frame_faults
-from ebus_msgs_py.run_params import ECU_RUN_PARAMS, split_run_params
+from ebus_msgs_py.ecu_runtime import EcuRuntime, frame_faults
+from ebus_msgs_py.run_params import EcuRun
 from ebus_msgs_py.topics import CYCLE_NS, CYCLE_S
-from ebus_plant.scenario_wiring import plant_from_parameters
+from ebus_plant.scenario_wiring import wire_plant
 from ebus_sim.analysis.metrics import compute_metrics
 from ebus_sim.analysis.series import BcuStatus, RunSeries, bcu_status_of_cycle, latest_status_at
-from ebus_sim.config.parameters import node_parameters
+from ebus_sim.config.parameters import RunParameters, resolve
 from ebus_sim.config.scenario import Scenario
 from ebus_vcu.app import DEENERGISED as VCU_DEAD
 from ebus_vcu.app import VcuApp, VcuIoInputs
-from ebus_vcu.params import load_vcu_params
 
 
 @dataclass
@@ -53,16 +50,10 @@ class BatchResult:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
 
-def _ecu(
-    dbc_node: str,
-    make_app: Callable[[dict[str, Any]], Any],
-    deenergised: Any,
-    values: Mapping[str, Any],
-) -> EcuRuntime:
-    """One ECU of the batch engine from its node's flat parameters, as the node builds it."""
-    run, calibration = split_run_params(values, ECU_RUN_PARAMS)
-    faults = parse_frame_faults(run["can_faults"])
-    return EcuRuntime(dbc_node, make_app(calibration), deenergised, faults, run["stop_at_s"])
+def _ecu(dbc_node: str, app: Any, deenergised: Any, run: EcuRun) -> EcuRuntime:
+    """One ECU of the batch engine from its application and its run parameters, as the node
+    builds it."""
+    return EcuRuntime(dbc_node, app, deenergised, frame_faults(run.can_faults), run.stop_at_s)
 
 
 def run_batch(
@@ -71,22 +62,25 @@ def run_batch(
     keep_bus_log: bool = False,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
     recording: Any = None,
+    parameters: RunParameters | None = None,
 ) -> BatchResult:
     """Run one scenario through the pure steps; returns series and metrics.
 
     ``recording``: called every cycle with what the graph publishes in it (a
     `ebus_sim.recording.batch_recording.BatchRecording` writes the graph's MCAP); the caller
-    closes it.
+    closes it. ``parameters``: the run's, when the caller has resolved them already
+    (`ebus_sim.config.parameters.resolve` of scenario, strategy and overrides, lockstep).
     """
-    params = node_parameters(scenario, strategy, "lockstep", overrides)
-    plant = plant_from_parameters(params["plant"])
+    params = parameters or resolve(scenario, strategy, overrides)
+    plant = wire_plant(params.plant, params.plant_scenario)
     sim = plant.sim
+    runs = params.ecu_runs
     ecus = {
-        "bcu": _ecu("BCU", lambda c: BcuApp(load_bcu_params(c)), BCU_DEAD, params["bcu"]),
-        "mcu": _ecu("MCU", lambda c: McuApp(load_mcu_params(c)), MCU_DEAD, params["mcu"]),
-        "vcu": _ecu("VCU", lambda c: VcuApp(load_vcu_params(c)), VCU_DEAD, params["vcu"]),
+        "bcu": _ecu("BCU", BcuApp(params.bcu), BCU_DEAD, runs["bcu"]),
+        "mcu": _ecu("MCU", McuApp(params.mcu), MCU_DEAD, runs["mcu"]),
+        "vcu": _ecu("VCU", VcuApp(params.vcu), VCU_DEAD, runs["vcu"]),
     }
-    rec = _Recorder(ecus["bcu"].app.params, params)
+    rec = _Recorder()
     bus_log: list[tuple[int, str, bytes]] = []
     prev_bus: dict[str, bytes] = {}  # sender -> its CAN cycle n-1
     wall0 = time.perf_counter()
@@ -118,7 +112,7 @@ def run_batch(
         sim.advance_cycle(valve_cmd, torque_cmd)
         n += 1
     wall = time.perf_counter() - wall0
-    series = rec.series(scenario.name or "", strategy)
+    series = rec.series(scenario.name or "", strategy, params)
     metrics = compute_metrics(series)
     diagnostics = {name: ecu.diagnostic_values() for name, ecu in ecus.items()}
     return BatchResult(series, metrics, n * CYCLE_S, wall, n, bus_log, diagnostics, sim)
@@ -130,11 +124,8 @@ class _Recorder:
     the BCU's CAN cycle (decoded through the DBC, only in the cycles it is sent), stamped with
     the cycle's time, as the lockstep recorder logs the k-th CAN message at k * CYCLE_NS."""
 
-    def __init__(self, bcu_params: Any, parameters: Mapping[str, Any]) -> None:
+    def __init__(self) -> None:
         self.rows: dict[str, list] = {}
-        self.lambda_star = getattr(bcu_params, "lambda_star", None)
-        # as a recording's metadata holds them (run_parameters_json: JSON, sort_keys, str)
-        self.parameters = json.loads(json.dumps(parameters, sort_keys=True, default=str))
         self.status_stamps_s: list[float] = []
         self.statuses: list[BcuStatus] = []
 
@@ -175,16 +166,20 @@ class _Recorder:
         ):
             r.setdefault(key, []).append(value)
 
-    def series(self, scenario: str, strategy: str) -> RunSeries:
+    def series(self, scenario: str, strategy: str, params: RunParameters) -> RunSeries:
+        """The series of the run, with its parameters: typed (the plant's calibration, for the
+        metrics) and flat, as a recording's metadata holds them."""
+        parameters = json.loads(params.ros_json())
         a = {k: np.asarray(v, dtype=float) for k, v in self.rows.items()}
         kwargs = {k: v for k, v in a.items() if k in RunSeries.__dataclass_fields__}
         bcu_abs, bcu_lamp = latest_status_at(a["t_s"], self.status_stamps_s, self.statuses)
         return RunSeries(
             **kwargs,
-            lambda_star=self.lambda_star,
+            lambda_star=getattr(params.bcu, "lambda_star", None),
             strategy=strategy,
             scenario=scenario,
             bcu_abs_active=bcu_abs,
             bcu_abs_warning=bcu_lamp,
-            parameters=self.parameters,
+            parameters=parameters,
+            plant_params=params.plant,
         )

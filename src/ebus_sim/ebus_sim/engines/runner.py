@@ -104,7 +104,10 @@ def _run_graph_scenario(
         else:
             out_path = Path(out)
             out_path.parent.mkdir(parents=True, exist_ok=True)
-        metadata = _metadata(scenario, text, strategy, mode, overrides)
+        from ebus_sim.config.parameters import run_parameters_json
+
+        parameters = run_parameters_json(scenario, strategy, mode, overrides)
+        metadata = _metadata(text, strategy, parameters)
         res = _run_graph(
             scenario,
             strategy,
@@ -153,17 +156,9 @@ def refuse_unsupported(engine: str, mode: str, processes: bool) -> None:
         raise ValueError("--processes: the batch engine runs in one process; use --engine graph")
 
 
-def _metadata(
-    scenario: Scenario,
-    text: str,
-    strategy: str,
-    mode: str,
-    overrides: Mapping[str, Mapping[str, Any]] | None,
-) -> dict[str, str]:
-    """A recording's ``ebus`` record (the recorder adds the version)."""
-    from ebus_sim.config.parameters import run_parameters_json
-
-    parameters = run_parameters_json(scenario, strategy, mode, overrides)
+def _metadata(text: str, strategy: str, parameters: str) -> dict[str, str]:
+    """A recording's ``ebus`` record (the recorder adds the version); ``parameters``: every
+    node's, as `ebus_sim.config.parameters.run_parameters_json` gives them."""
     return {"scenario": text, "strategy": strategy, "parameters": parameters}
 
 
@@ -175,19 +170,21 @@ def _run_batch(
     out: str | os.PathLike | None,
 ) -> RunOutcome:
     """The batch run; with ``out`` recorded as the lockstep graph would record it."""
+    from ebus_sim.config.parameters import resolve
     from ebus_sim.engines.batch import run_batch
 
+    params = resolve(scenario, strategy, overrides)  # once, for the run and its recording
     if out is None:
-        res = run_batch(scenario, strategy, overrides=overrides)
+        res = run_batch(scenario, strategy, parameters=params)
         out_path = None
     else:
         from ebus_sim.recording.batch_recording import BatchRecording
 
         out_path = Path(out)
         out_path.parent.mkdir(parents=True, exist_ok=True)
-        metadata = _metadata(scenario, text, strategy, "lockstep", overrides)
+        metadata = _metadata(text, strategy, params.ros_json())
         with BatchRecording(out_path, metadata) as recording:
-            res = run_batch(scenario, strategy, overrides=overrides, recording=recording)
+            res = run_batch(scenario, strategy, parameters=params, recording=recording)
     return RunOutcome(
         scenario,
         strategy,
