@@ -354,7 +354,7 @@ class _RunPlant:
 
         road = plant["road"]
         road = json.loads(road) if isinstance(road, str) else road
-        if run.plant_params is not None:  # handed over by the engine: nothing to load
+        if run.plant_params is not None:  # the series has it: nothing to load
             return cls(run.plant_params, road)
         try:
             params = plant_calibration_of(plant)

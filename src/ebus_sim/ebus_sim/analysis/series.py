@@ -89,8 +89,9 @@ class RunSeries:
     # Every node's parameters of the run ({node: {name: value}}, as in the recording's
     # metadata): the plant's calibration and road for the metrics that need them (k_M).
     parameters: Mapping[str, Any] | None = None
-    # The run's plant calibration (ebus_plant.params.PlantParams) when the engine hands it over
-    # (the batch engine); else the metrics load it from ``parameters``.
+    # The run's plant calibration (ebus_plant.params.PlantParams): handed over by the batch
+    # engine, read from ``parameters`` by `series_from_mcap`; None: the metrics try
+    # ``parameters`` themselves (and say why they cannot).
     plant_params: Any = None
 
     def __post_init__(self) -> None:
@@ -387,7 +388,23 @@ def series_from_mcap(path: str | os.PathLike, report: Any = None) -> RunSeries:
         bcu_abs_active=bcu_abs,
         bcu_abs_warning=bcu_lamp,
         parameters=params or None,
+        plant_params=_plant_params(params),
     )
+
+
+def _plant_params(params: Mapping[str, Any]) -> Any:
+    """The run's plant calibration (PlantParams) from its recorded parameters, read once here;
+    None when they are not recorded or do not load (the metrics then say why)."""
+    plant = params.get("plant")
+    if not isinstance(plant, Mapping):
+        return None
+    from ebus_msgs_py.params import ParameterError
+    from ebus_plant.scenario_wiring import plant_calibration_of
+
+    try:
+        return plant_calibration_of(plant)
+    except ParameterError:
+        return None
 
 
 def _or_zero(arr: np.ndarray | None, n: int) -> np.ndarray:
