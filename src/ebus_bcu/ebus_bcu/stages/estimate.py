@@ -9,13 +9,12 @@ wheel (laws/phase_plane.py) with F_x from ``fx_estimator``:
   from the braking force balance. It is the axle-average force, not the wheel's own: a wheel
   past its friction peak does not see its own force drop, and T_dyna alone (gain J v k / r,
   ~4.5 kN m per unit slip at 10 m/s on a front wheel) is weaker than the tyre's negative slope
-  there (~7 kN m per unit slip at lambda 0.3 on dry asphalt), so such a wheel locks. Measured:
-  unladen wheels lock (snow unladen 5.9 s locked, slip RMS 0.62).
+  there (~7 kN m per unit slip at lambda 0.3 on dry asphalt), so such a wheel locks (unladen
+  wheels do: docs/CONTROL.md).
 - ``torque_balance`` (default): each wheel's own force from its measured deceleration and brake
   torque, F_x,i r = T_b,i + J_i domega_i (T_b from the chamber pressure sensor and K_b, plus the
   MCU's reported motor torque on the rear). Then T_steady cancels the wheel's own tyre force the
-  way the design model assumes, and the slip follows lambda* on every surface and load
-  (measured epsilon 0.99-1.02, slip RMS 0.02-0.08, no lock).
+  way the design model assumes, and the slip follows lambda* on every surface and load.
 
 Signs as in records.py (brake torque positive = braking, accelerations negative when
 slowing down).
