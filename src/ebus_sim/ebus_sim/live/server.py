@@ -8,8 +8,8 @@ is simulated time as in the recording. /clock also drives the server's time (the
 Time capability), so a viewer's "now" is simulated time.
 
 Cheap when nobody watches: a channel without a subscribed client drops a message in the SDK
-(docs/FOXGLOVE.md states the cost) and no client can slow the graph: the SDK queues per client and drops a
-slow client's oldest messages (``message_backlog_size``). Clients that connect late get every
+(docs/FOXGLOVE.md states the cost) and no client can slow the graph: the SDK queues per client
+and drops a slow client's oldest messages (``message_backlog_size``). Clients that connect late get every
 channel advertised at once; what was sent before they subscribed is not replayed.
 """
 
