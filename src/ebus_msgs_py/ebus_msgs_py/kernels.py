@@ -120,7 +120,8 @@ def _make_entry(source_hash: str) -> Any:
 class Kernel:
     """One kernel: ``fn`` (its top function) compiled with the functions it calls from
     ``modules`` (module objects, hashed with ``hashed``: further sources its layout comes from),
-    or run as it is. ``label`` names it in the terminal note ("the plant's cycle")."""
+    or run as it is. ``label`` names it in the terminal note ("the plant's cycle"), with
+    ``compile_s``, how long compiling it takes on this project's 2-core machine (docs/SPEED.md)."""
 
     def __init__(
         self,
@@ -128,10 +129,11 @@ class Kernel:
         modules: Iterable[types.ModuleType],
         label: str,
         *,
+        compile_s: float,
         hashed: Iterable[types.ModuleType] = (),
         substitutes: Mapping[Any, Any] | None = None,
     ) -> None:
-        self.fn, self.label = fn, label
+        self.fn, self.label, self.compile_s = fn, label, compile_s
         self.modules = tuple(modules)
         self.hashed_modules = (*self.modules, *hashed)
         self.source_hash = source_hash(m.__file__ for m in self.hashed_modules if m.__file__)
@@ -205,8 +207,8 @@ class Kernel:
 
     def _compiling_note(self) -> None:
         print(
-            f"ebus: compiling {self.label} (numba; once per checkout and change of its "
-            f"sources; {ENV_SWITCH}=0 runs it interpreted instead)...",
+            f"ebus: compiling {self.label} (numba, about {self.compile_s:.0f} s; once per "
+            f"checkout and change of its sources; {ENV_SWITCH}=0 runs it interpreted instead)...",
             file=sys.stderr,
             flush=True,
         )

@@ -59,6 +59,7 @@ _KERNEL = kernels.Kernel(
     cycle.cycle,
     (*_FORMULA_MODULES, sys.modules[__name__]),
     "the plant's cycle",
+    compile_s=20.0,  # 18-21 s measured (docs/SPEED.md)
     hashed=(state, constants),
     substitutes={pneumatics.check_valve_cmd: _check_valve_cmd_compiled},
 )

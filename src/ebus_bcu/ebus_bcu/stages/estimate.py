@@ -570,6 +570,7 @@ KERNEL = kernels.Kernel(
     estimate_cycle,
     (estimation, phase_plane, common, sys.modules[__name__]),
     "the BCU's estimate stage",
+    compile_s=25.0,  # 15-36 s measured (docs/SPEED.md)
     hashed=(records, _params_module),
 )
 
