@@ -119,6 +119,21 @@ def wait_for_cycling(domain: int, timeout_s: float = 120.0) -> None:
         rclpy.try_shutdown(context=ctx)
 
 
+def wait_for_recorded(path: Path, timeout_s: float = 60.0) -> int:
+    """Poll the recording being written until it holds a complete chunk (messages a reader of
+    a cut file gets), within ``timeout_s``; returns how many. The recorder writes a chunk at
+    64 KiB or 1 s after it opened one: a kill straight after the first /clock can land before
+    any (1 CI run), which is not what the test is about."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.exists():
+            n = sum(1 for _ in iter_messages(path, decode=False, report=ReadReport(str(path))))
+            if n:
+                return n
+        time.sleep(0.05)  # polls a file with a deadline (no message to wait on)
+    raise AssertionError(f"{path}: no complete chunk within {timeout_s} s")
+
+
 def wait_gone(pids: set[int], within_s: float) -> set[int]:
     """Poll until none of ``pids`` runs or ``within_s`` passed; those still running."""
     deadline = time.monotonic() + within_s
@@ -179,6 +194,7 @@ def test_killed_processes_run_leaves_nothing_running(tmp_path, signum):
         nodes = wait_for_node_processes(proc)
         domain = int(environ(nodes["plant"])["ROS_DOMAIN_ID"])
         wait_for_cycling(domain)
+        wait_for_recorded(out)
         started = descendants(proc.pid)
         assert len(started) >= 5, started  # the recorder and the four nodes
         scratch = scratch_dirs(started)
