@@ -40,8 +40,10 @@ from .road import Road
 
 _FORMULA_MODULES = (tyre, body, pneumatics, motor, battery, driveline, cycle)
 
-#: Cycles a process must simulate for the compiled plant to pay for loading it (about 1.3 s
-#: against 0.7 ms saved a cycle, docs/SPEED.md): `one_run_prefers_compiled`'s threshold.
+#: Cycles a process must simulate for the compiled kernels to pay for loading them (the plant's
+#: and the estimate stage's: about 0.95 s against 0.67 ms saved a cycle, a break-even near 1,400
+#: cycles; docs/SPEED.md): `one_run_prefers_compiled`'s threshold, on a scenario's duration_s,
+#: which bounds its stop from above.
 BREAK_EVEN_CYCLES = 1800
 
 # --- the cycle's functions, compiled from their own code -----------------------------------
@@ -116,8 +118,9 @@ def loaded() -> bool:
 
 
 def one_run_prefers_compiled(duration_s: float) -> bool:
-    """For a process that runs one stop of at most ``duration_s``: whether the compiled plant
-    pays for loading it (or is loaded already). The results are the same either way."""
+    """For a process that runs one stop of at most ``duration_s``: whether the compiled kernels
+    pay for loading them (or the plant's is loaded already). The results are the same either
+    way."""
     return loaded() or duration_s / 0.01 >= BREAK_EVEN_CYCLES
 
 
