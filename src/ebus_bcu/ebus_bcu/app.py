@@ -15,6 +15,7 @@ from typing import Any
 from ebus_bcu.bcu import frame_signals, initial_state, step
 from ebus_bcu.params import BcuParams
 from ebus_bcu.records import BcuInputs, BcuOutputs, BcuState
+from ebus_bcu.stages import estimate
 
 DEMAND_FRAME = "VCU_BrakeDemand"
 ALLOWANCE_FRAME = "VCU_RegenAllowance"
@@ -112,6 +113,7 @@ class BcuApp:
         if strategy is not None and strategy != params.strategy:
             params = replace(params, strategy=strategy)
         self.params = params
+        estimate.prepare()  # the compiled estimate stage loaded before the first cycle
         self.state: BcuState = initial_state(params)
         self.last: BcuOutputs | None = None
         self.last_inputs: BcuInputs | None = None

@@ -575,6 +575,13 @@ KERNEL = kernels.Kernel(
 )
 
 
+def prepare() -> None:
+    """Load the compiled kernel now if kernels run compiled and it is not loaded yet, so that a
+    BCU's first cycle does not wait for it (a realtime run would miss its first deadlines)."""
+    if kernels.available() and not KERNEL.loaded():
+        warm()
+
+
 def warm() -> float:
     """Compile the kernel, or load it from numba's cache, now (scripts/test.sh runs this, so that
     parallel workers do not compile it each); returns the seconds it took."""
