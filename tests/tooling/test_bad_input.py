@@ -285,6 +285,17 @@ def test_scenario_file_not_utf8_names_the_file(tmp_path):
     assert f"{f}: not UTF-8 text (byte 0xdf at offset 10)" in err
 
 
+@pytest.mark.parametrize("value", ["yes", "2", "true", " 1"])
+def test_a_bad_compiled_switch_is_refused_naming_it(monkeypatch, value):
+    monkeypatch.setenv("EBUS_COMPILED", value)
+    code, err = ebus("run", "wet_asphalt_50_laden", "--engine", "batch")
+    assert code == 2
+    assert err.strip() == (
+        f"ebus run: error: EBUS_COMPILED={value!r}: use 0 (kernels interpreted) or 1 (compiled), "
+        "or leave it unset"
+    )
+
+
 @pytest.mark.parametrize("text", ["nan", ".nan", "inf", "-.inf", "Infinity"])
 def test_param_option_non_finite_is_refused(text):
     code, err = ebus(

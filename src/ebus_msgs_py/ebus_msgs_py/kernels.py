@@ -38,16 +38,27 @@ COMPILE_NOTE_S = 3.0  # a first call this long compiles (a cache load takes abou
 _preferred: bool | None = None  # set by `preferred` (a command's choice); None: use it
 
 
+def switch() -> str | None:
+    """``EBUS_COMPILED`` as set ("0", "1", or None when unset or empty); ValueError naming it
+    for any other value (a typo must not silently pick one path)."""
+    value = os.environ.get(ENV_SWITCH) or None
+    if value not in (None, "0", "1"):
+        raise ValueError(
+            f"{ENV_SWITCH}={value!r}: use 0 (kernels interpreted) or 1 (compiled), or leave it unset"
+        )
+    return value
+
+
 def available() -> bool:
     """True when kernels are to run compiled: numba importable and not switched off
     (``EBUS_COMPILED=0``; ``=1`` forces it on; unset, a command's `preferred` choice)."""
     global numba, _OLD_SWITCH
-    switch = os.environ.get(ENV_SWITCH)
+    value = switch()
     if _OLD_SWITCH:  # looked for once (a kernel asks every call)
         if _OLD_SWITCH in os.environ:
             print(f"ebus: {_OLD_SWITCH} is ignored: {ENV_SWITCH} replaces it", file=sys.stderr)
         _OLD_SWITCH = ""
-    if switch == "0" or (switch is None and _preferred is False):
+    if value == "0" or (value is None and _preferred is False):
         return False
     if numba is None:
         try:

@@ -12,6 +12,7 @@ import argparse
 import os
 import sys
 
+from ebus_msgs_py import kernels
 from ebus_sim.commands import (
     bench,
     can_bridge,
@@ -85,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        kernels.switch()  # a bad EBUS_COMPILED is refused before any work
         code = int(args.func(args) or 0)
         sys.stdout.flush()  # here, not at exit: a closed pipe is handled below
         return code
