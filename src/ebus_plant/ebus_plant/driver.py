@@ -91,19 +91,20 @@ class Driver:
         """This driver with the plant's ``driver.*`` parameters, as ``cycle.driver_command``
         reads it (``cycle.DRIVER_FIELDS``)."""
         p = params
-        return [
-            self.brake_at_s,
-            self.pedal,
-            self.pedal_rise_s,
-            1.0 if self.lane_keep else 0.0,
-            p.driver_preview_time_s,
-            p.driver_preview_min_m,
-            p.driver_reaction_s,
-            p.driver_lateral_gain,
-            p.vehicle_wheelbase_m,
-            p.driver_yaw_rate_gain_s,
-            p.driver_steer_max_rad,
-        ]
+        values = {
+            "brake_at_s": self.brake_at_s,
+            "pedal": self.pedal,
+            "pedal_rise_s": self.pedal_rise_s,
+            "lane_keep": 1.0 if self.lane_keep else 0.0,
+            "preview_time_s": p.driver_preview_time_s,
+            "preview_min_m": p.driver_preview_min_m,
+            "reaction_s": p.driver_reaction_s,
+            "lateral_gain": p.driver_lateral_gain,
+            "wheelbase_m": p.vehicle_wheelbase_m,
+            "yaw_rate_gain_s": p.driver_yaw_rate_gain_s,
+            "steer_max_rad": p.driver_steer_max_rad,
+        }
+        return [values[name] for name in cycle.DRIVER_FIELDS]
 
     @staticmethod
     def sights_kept(params: PlantParams, dt_s: float) -> int:
