@@ -53,13 +53,13 @@ def health_row(h: SensorHealth) -> list[float]:
 def health_record(row: Sequence[float], at: int = 0) -> SensorHealth:
     """The `SensorHealth` of the row at offset ``at`` of ``row`` (its fields' own types)."""
     return SensorHealth(
-        row[at + H_EXCLUDED] != 0.0,
-        row[at + H_EXCLUDED_S],
-        int(row[at + H_OVERSPEED]),
-        int(row[at + H_FROZEN]),
-        row[at + H_FROZEN_REF],
-        row[at + H_ZERO_S],
-        row[at + H_SINCE_DEEP],
+        excluded=row[at + H_EXCLUDED] != 0.0,
+        excluded_s=row[at + H_EXCLUDED_S],
+        overspeed_cycles=int(row[at + H_OVERSPEED]),
+        frozen_cycles=int(row[at + H_FROZEN]),
+        frozen_ref_mps=row[at + H_FROZEN_REF],
+        zero_s=row[at + H_ZERO_S],
+        since_deep_s=row[at + H_SINCE_DEEP],
     )
 
 
