@@ -113,7 +113,7 @@ class BcuApp:
         if strategy is not None and strategy != params.strategy:
             params = replace(params, strategy=strategy)
         self.params = params
-        estimate.prepare()  # the compiled estimate stage loaded before the first cycle
+        estimate.prepare(params)  # the compiled estimate stage loaded before the first cycle
         self.state: BcuState = initial_state(params)
         self.last: BcuOutputs | None = None
         self.last_inputs: BcuInputs | None = None

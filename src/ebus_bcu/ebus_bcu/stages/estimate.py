@@ -575,20 +575,22 @@ KERNEL = kernels.Kernel(
 )
 
 
-def prepare() -> None:
+def prepare(p: BcuParams | None = None) -> None:
     """Load the compiled kernel now if kernels run compiled and it is not loaded yet, so that a
-    BCU's first cycle does not wait for it (a realtime run would miss its first deadlines)."""
+    BCU's first cycle does not wait for it (a realtime run would miss its first deadlines);
+    ``p``: the BCU's parameters (None: the shipped ones)."""
     if kernels.available() and not KERNEL.loaded():
-        warm()
+        warm(p)
 
 
-def warm() -> float:
+def warm(p: BcuParams | None = None) -> float:
     """Compile the kernel, or load it from numba's cache, now (scripts/test.sh runs this, so that
-    parallel workers do not compile it each); returns the seconds it took."""
+    parallel workers do not compile it each), with parameters ``p`` (None: the shipped ones);
+    returns the seconds it took."""
     from ebus_bcu.params import load_bcu_params
 
     t0 = time.perf_counter()
-    p = load_bcu_params()
+    p = load_bcu_params() if p is None else p
     inp = records.BcuInputs(0.0, (0.0,) * N_WHEELS, (0.0,) * N_WHEELS, 0.0, 0.0, 0.0)
     KERNEL.call(
         np.array(state_row(EstimatorState())),
