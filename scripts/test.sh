@@ -38,8 +38,13 @@ fi
 # The compiled kernels (the plant's cycle, ebus_plant.compiled; the BCU's estimate stage):
 # compiled once here (about 20 s each in a fresh checkout, then loaded from numba's cache in
 # about a second) rather than by each worker.
-.venv/bin/python -c "from ebus_plant import compiled; compiled.available() and print(f'test: the compiled plant cycle ready in {compiled.warm():.1f} s')"
-.venv/bin/python -c "from ebus_bcu.stages import estimate; from ebus_msgs_py import kernels; kernels.available() and print(f'test: the compiled estimate stage ready in {estimate.warm():.1f} s')"
+.venv/bin/python -c "
+from ebus_bcu.stages import estimate
+from ebus_plant import compiled
+if compiled.available():  # one interpreter for both (each start imports numba: about a second)
+    print(f'test: the compiled plant cycle ready in {compiled.warm():.1f} s')
+    print(f'test: the compiled estimate stage ready in {estimate.warm():.1f} s')
+"
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 # The suite on every core (pytest-xdist: one test file per worker at a time, so module fixtures
