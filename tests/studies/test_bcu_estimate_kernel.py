@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ebus_bcu import bcu
+from ebus_bcu import bcu, rows
+from ebus_bcu.records import EstimatorState
 from ebus_bcu.stages import estimate as stage
 from ebus_msgs_py import kernels
 from ebus_sim.config.scenario import load
@@ -49,11 +50,11 @@ def test_compiled_and_interpreted_rows_are_the_same_bit_for_bit(
     assert len(calls) > 300
     excluded_seen = False
     for state, inp, p in calls:
-        x, u = stage.state_row(state), stage.input_row(inp)
+        x, u = rows.to_row(state), rows.to_row(inp)
         y, out = [0.0] * stage.STATE_SIZE, [0.0] * stage.ESTIMATE_SIZE
-        stage.estimate_cycle(x, u, stage.params_view(p, False), y, out)
+        stage.estimate_cycle(x, u, rows.params_view(p, False), y, out)
         yc, outc = np.empty(stage.STATE_SIZE), np.empty(stage.ESTIMATE_SIZE)
-        stage.KERNEL.call(np.array(x), np.array(u), stage.params_view(p, True), yc, outc)
+        stage.KERNEL.call(np.array(x), np.array(u), rows.params_view(p, True), yc, outc)
         assert np.array(y).tobytes() == yc.tobytes(), (scenario, inp.t_s)
         assert np.array(out).tobytes() == outc.tobytes(), (scenario, inp.t_s)
         excluded_seen |= any(out[stage.E_EXCLUDED + i] for i in range(4))
@@ -64,10 +65,10 @@ def test_compiled_and_interpreted_rows_are_the_same_bit_for_bit(
 def test_the_rows_hold_the_records_exactly(monkeypatch) -> None:
     calls = _recorded(monkeypatch, *RUNS[0])
     for state, inp, p in calls[::7]:
-        assert stage.state_record(stage.state_row(state)) == state
+        assert rows.from_row(EstimatorState, rows.to_row(state)) == state
         new_state, _ = stage.estimate(state, inp, p)
-        y = stage.state_row(new_state)
-        assert repr(stage.state_record(y)) == repr(new_state)
+        y = rows.to_row(new_state)
+        assert repr(rows.from_row(EstimatorState, y)) == repr(new_state)
 
 
 def test_the_cache_key_covers_every_compiled_source() -> None:

@@ -387,6 +387,12 @@ class BcuParams(E2EReceiveParams):
         return (kf, kf, kr, kr)
 
     @property
+    def strategy_code(self) -> int:
+        """``strategy``'s DBC code (its place in strategy_names.STRATEGIES; what the compiled
+        step reads)."""
+        return STRATEGIES.index(self.strategy)
+
+    @property
     def fx_torque_balance(self) -> bool:
         """``fx_estimator`` is ``torque_balance`` (a flag the compiled estimate stage reads)."""
         return self.fx_estimator == "torque_balance"

@@ -32,10 +32,6 @@ returns the records; the state it returned last is not packed again (its row is 
 
 from __future__ import annotations
 
-import collections
-import dataclasses
-import inspect
-import operator
 import sys
 import time
 from typing import TYPE_CHECKING, Any
@@ -43,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ebus_bcu import params as _params_module
-from ebus_bcu import records
+from ebus_bcu import records, rows
 from ebus_bcu.laws import common, estimation, phase_plane
 from ebus_bcu.laws.common import rear_wheel_torque_nm
 from ebus_bcu.laws.estimation import (
@@ -55,8 +51,6 @@ from ebus_bcu.laws.estimation import (
     axle_load_shares,
     check_sensor,
     filtered_derivative,
-    health_record,
-    health_row,
     largest,
     mass_update,
     pneumatic_torque_nm,
@@ -67,6 +61,17 @@ from ebus_bcu.laws.estimation import (
 from ebus_bcu.laws.phase_plane import dyna_torque_nm, effective_rate_1_s, steady_torque_nm
 from ebus_bcu.params import BcuParams
 from ebus_bcu.records import N_WHEELS, REAR, Estimate, EstimatorState
+from ebus_bcu.rows import (
+    U_AX,
+    U_CHAMBER,
+    U_MCU_VALID,
+    U_MOTOR,
+    U_OMEGA,
+    U_SUPPLY,
+    U_T,
+    U_YAW,
+    params_view,
+)
 from ebus_msgs_py import kernels
 
 if TYPE_CHECKING:
@@ -78,79 +83,36 @@ if TYPE_CHECKING:
 #: Stamps closer than this to the nominal cycle count as one nominal cycle [s] (float noise).
 SAMPLE_TOLERANCE_S = 1e-6
 
-# --- the rows' layouts, from the records' field lists ---------------------------------------
+# --- the rows' layouts, from the records' field lists (ebus_bcu.rows) ----------------------
 
-#: values a field of each annotation takes in a row (a sensor's health: HEALTH_SIZE each)
-_WIDTH = {
-    "bool": 1,
-    "int": 1,
-    "float": 1,
-    "F4": N_WHEELS,
-    "B4": N_WHEELS,
-    "tuple[SensorHealth, ...]": N_WHEELS * HEALTH_SIZE,
-}
-#: the inputs the stage reads (`BcuInputs`' fields, laid out in that record's order)
-INPUT_FIELDS = frozenset(
-    {
-        "t_s",
-        "wheel_speed_rad_s",
-        "chamber_pressure_pa",
-        "foot_valve_pressure_pa",
-        "accel_x_mps2",
-        "yaw_rate_rad_s",
-        "mcu_actual_torque_nm",
-        "mcu_valid",
-    }
-)
+_STATE = rows.layout(EstimatorState)
+STATE_SIZE = _STATE.size
+S_INITIALISED = _STATE.at("initialised")
+S_V_REF = _STATE.at("v_ref_mps")
+S_OFFSET = _STATE.at("accel_offset_mps2")
+S_MASS = _STATE.at("mass_kg")
+S_OMEGA = _STATE.at("omega_prev_rad_s")
+S_ACCEL = _STATE.at("wheel_accel_mps2")
+S_SENSORS = _STATE.at("sensors")
+S_T = _STATE.at("t_s")
 
-
-def _layout(cls: type, only: frozenset[str] | None = None) -> tuple[dict[str, int], int]:
-    """field -> offset in a row of record ``cls``'s fields in their order, and the row's size
-    (KeyError for a field whose annotation the rows do not know: a new kind of field)."""
-    offsets, i = {}, 0
-    for f in dataclasses.fields(cls):
-        if only is None or f.name in only:
-            offsets[f.name] = i
-            i += _WIDTH[str(f.type)]
-    return offsets, i
-
-
-STATE_OFFSETS, STATE_SIZE = _layout(EstimatorState)
-S_INITIALISED = STATE_OFFSETS["initialised"]
-S_V_REF = STATE_OFFSETS["v_ref_mps"]
-S_OFFSET = STATE_OFFSETS["accel_offset_mps2"]
-S_MASS = STATE_OFFSETS["mass_kg"]
-S_OMEGA = STATE_OFFSETS["omega_prev_rad_s"]
-S_ACCEL = STATE_OFFSETS["wheel_accel_mps2"]
-S_SENSORS = STATE_OFFSETS["sensors"]
-S_T = STATE_OFFSETS["t_s"]
-
-INPUT_OFFSETS, INPUT_SIZE = _layout(records.BcuInputs, INPUT_FIELDS)
-U_T = INPUT_OFFSETS["t_s"]
-U_OMEGA = INPUT_OFFSETS["wheel_speed_rad_s"]
-U_CHAMBER = INPUT_OFFSETS["chamber_pressure_pa"]
-U_SUPPLY = INPUT_OFFSETS["foot_valve_pressure_pa"]
-U_AX = INPUT_OFFSETS["accel_x_mps2"]
-U_YAW = INPUT_OFFSETS["yaw_rate_rad_s"]
-U_MOTOR = INPUT_OFFSETS["mcu_actual_torque_nm"]
-U_MCU_VALID = INPUT_OFFSETS["mcu_valid"]
-
-ESTIMATE_OFFSETS, ESTIMATE_SIZE = _layout(Estimate)
-E_V_REF = ESTIMATE_OFFSETS["v_ref_mps"]
-E_AX = ESTIMATE_OFFSETS["accel_x_mps2"]
-E_MASS = ESTIMATE_OFFSETS["mass_kg"]
-E_EXCLUDED = ESTIMATE_OFFSETS["excluded"]
-E_AXLE_DEAD = ESTIMATE_OFFSETS["axle_dead"]
-E_SLIP = ESTIMATE_OFFSETS["slip"]
-E_WHEEL_ACCEL = ESTIMATE_OFFSETS["wheel_accel_mps2"]
-E_T_STEADY = ESTIMATE_OFFSETS["t_steady_nm"]
-E_T_DYNA = ESTIMATE_OFFSETS["t_dyna_nm"]
-E_DEMAND = ESTIMATE_OFFSETS["demand_nm"]
-E_PNEUMATIC = ESTIMATE_OFFSETS["pneumatic_nm"]
-E_SUPPLY = ESTIMATE_OFFSETS["foot_valve_pressure_pa"]
-E_BRAKING = ESTIMATE_OFFSETS["braking"]
-E_ABS_ALLOWED = ESTIMATE_OFFSETS["abs_allowed"]
-E_EXCLUDED_S = ESTIMATE_OFFSETS["excluded_s"]
+_ESTIMATE = rows.layout(Estimate)
+ESTIMATE_SIZE = _ESTIMATE.size
+E_V_REF = _ESTIMATE.at("v_ref_mps")
+E_AX = _ESTIMATE.at("accel_x_mps2")
+E_MASS = _ESTIMATE.at("mass_kg")
+E_EXCLUDED = _ESTIMATE.at("excluded")
+E_AXLE_DEAD = _ESTIMATE.at("axle_dead")
+E_SLIP = _ESTIMATE.at("slip")
+E_WHEEL_ACCEL = _ESTIMATE.at("wheel_accel_mps2")
+E_T_STEADY = _ESTIMATE.at("t_steady_nm")
+E_T_DYNA = _ESTIMATE.at("t_dyna_nm")
+E_DEMAND = _ESTIMATE.at("demand_nm")
+E_PNEUMATIC = _ESTIMATE.at("pneumatic_nm")
+E_SUPPLY = _ESTIMATE.at("foot_valve_pressure_pa")
+E_BRAKING = _ESTIMATE.at("braking")
+E_ABS_ALLOWED = _ESTIMATE.at("abs_allowed")
+E_EXCLUDED_S = _ESTIMATE.at("excluded_s")
 
 
 # --- the stage's API: the records to the rows, the kernel, the rows to the records ----------
@@ -169,18 +131,18 @@ def estimate(
     last = _LAST  # (state record, its row): the state this stage returned last, in a row
     x = last[1] if last[0] is state and isinstance(last[1], np.ndarray) == compiled else None
     if x is None:
-        x = state_row(state)
-    u = input_row(inp)
+        x = rows.to_row(state)
+    u = rows.to_row(inp)
     if compiled:
         if not isinstance(x, np.ndarray):
             x = np.array(x)
         y, out = np.empty(STATE_SIZE), np.empty(ESTIMATE_SIZE)
         KERNEL.call(x, np.array(u), pk, y, out)
-        new_state, est = state_record(y.tolist()), estimate_record(out.tolist())
+        new_state, est = rows.from_row(EstimatorState, y), rows.from_row(Estimate, out)
     else:
         y, out = [0.0] * STATE_SIZE, [0.0] * ESTIMATE_SIZE
         estimate_cycle(x, u, pk, y, out)
-        new_state, est = state_record(y), estimate_record(out)
+        new_state, est = rows.from_row(EstimatorState, y), rows.from_row(Estimate, out)
     _set_last((new_state, y))
     return new_state, est
 
@@ -191,135 +153,6 @@ _LAST: tuple[Any, Any] = (None, None)
 def _set_last(last: tuple[Any, Any]) -> None:
     global _LAST
     _LAST = last  # one tuple: a thread reads a record and its row together
-
-
-def state_row(state: EstimatorState) -> list[float]:
-    """``state`` as a row (`STATE_OFFSETS`; flags and counts as floats)."""
-    row: list[float] = []
-    for name in STATE_OFFSETS:
-        v = getattr(state, name)
-        if name == "sensors":
-            for h in v:
-                row += health_row(h)
-        elif isinstance(v, tuple):
-            row += [float(e) for e in v]
-        else:
-            row.append(float(v))
-    return row
-
-
-def state_record(row: Sequence[float]) -> EstimatorState:
-    """The `EstimatorState` of row ``row``."""
-    return EstimatorState(
-        initialised=row[S_INITIALISED] != 0.0,
-        v_ref_mps=row[S_V_REF],
-        accel_offset_mps2=row[S_OFFSET],
-        mass_kg=row[S_MASS],
-        omega_prev_rad_s=tuple(row[S_OMEGA : S_OMEGA + N_WHEELS]),
-        wheel_accel_mps2=tuple(row[S_ACCEL : S_ACCEL + N_WHEELS]),
-        sensors=tuple(health_record(row, S_SENSORS + i * HEALTH_SIZE) for i in range(N_WHEELS)),
-        t_s=row[S_T],
-    )
-
-
-def input_row(inp: BcuInputs) -> list[float]:
-    """The inputs the stage reads as a row (`INPUT_OFFSETS`; flags as floats)."""
-    row: list[float] = []
-    for v, wide in zip(_INPUTS(inp), _INPUT_WIDE, strict=True):
-        if wide:
-            row += map(float, v)
-        else:
-            row.append(float(v))
-    return row
-
-
-_INPUTS = operator.attrgetter(*INPUT_OFFSETS)  # the inputs' values in the row's order
-_INPUT_WIDE = tuple(
-    _WIDTH[str(f.type)] > 1 for f in dataclasses.fields(records.BcuInputs) if f.name in INPUT_FIELDS
-)
-
-
-def _flags(row: Sequence[float], at: int) -> tuple[bool, bool, bool, bool]:
-    return (row[at] != 0.0, row[at + 1] != 0.0, row[at + 2] != 0.0, row[at + 3] != 0.0)
-
-
-def estimate_record(row: Sequence[float]) -> Estimate:
-    """The `Estimate` of row ``row``."""
-
-    def f4(at: int) -> Any:
-        return tuple(row[at : at + N_WHEELS])
-
-    return Estimate(
-        v_ref_mps=row[E_V_REF],
-        accel_x_mps2=row[E_AX],
-        mass_kg=row[E_MASS],
-        excluded=_flags(row, E_EXCLUDED),
-        axle_dead=_flags(row, E_AXLE_DEAD),
-        slip=f4(E_SLIP),
-        wheel_accel_mps2=f4(E_WHEEL_ACCEL),
-        t_steady_nm=f4(E_T_STEADY),
-        t_dyna_nm=f4(E_T_DYNA),
-        demand_nm=f4(E_DEMAND),
-        pneumatic_nm=f4(E_PNEUMATIC),
-        foot_valve_pressure_pa=row[E_SUPPLY],
-        braking=row[E_BRAKING] != 0.0,
-        abs_allowed=row[E_ABS_ALLOWED] != 0.0,
-        excluded_s=f4(E_EXCLUDED_S),
-    )
-
-
-# --- the parameters' view: BcuParams' numbers, flags and wheel tuples, built once -----------
-
-_VIEW_TYPES: dict[str, Any] = {
-    "float": np.float64,
-    "int": np.int64,
-    "bool": np.bool_,
-    "tuple[float, float, float, float]": (np.float64, (N_WHEELS,)),
-}
-
-
-def _type_name(t: Any) -> str:
-    return t if isinstance(t, str) else getattr(t, "__name__", str(t))
-
-
-def _view_fields() -> list[tuple[str, Any]]:
-    """(name, numpy type) of every `BcuParams` field and property the view holds: those of the
-    kinds in `_VIEW_TYPES` (a string, such as ``strategy``, is no kernel's)."""
-    out = []
-    for f in dataclasses.fields(BcuParams):
-        t = _type_name(f.type)
-        if t in _VIEW_TYPES:
-            out.append((f.name, _VIEW_TYPES[t]))
-    for name, prop in inspect.getmembers(BcuParams, lambda v: isinstance(v, property)):
-        t = _type_name(prop.fget.__annotations__.get("return", ""))
-        if t in _VIEW_TYPES:
-            out.append((name, _VIEW_TYPES[t]))
-    return out
-
-
-VIEW_FIELDS = _view_fields()
-BcuParamsView = collections.namedtuple("BcuParamsView", [n for n, _ in VIEW_FIELDS])
-VIEW_DTYPE = np.dtype(VIEW_FIELDS)
-_VIEWS: tuple[Any, Any, Any] = (None, None, None)  # (params, interpreted view, compiled view)
-
-
-def params_view(p: BcuParams, compiled: bool) -> Any:
-    """The kernel's ``pk`` for parameters ``p``: a one-element record array (compiled) or a
-    one-element tuple of a `BcuParamsView` (interpreted), the same fields and values; built once
-    per parameter set."""
-    views = _VIEWS
-    if views[0] is not p:
-        values = [getattr(p, n) for n, _ in VIEW_FIELDS]
-        rec = np.zeros(1, dtype=VIEW_DTYPE)
-        rec[0] = tuple(values)
-        views = (p, (BcuParamsView(*values),), rec)
-        _set_views(views)
-    return views[2] if compiled else views[1]
-
-
-def _set_views(views: tuple[Any, Any, Any]) -> None:
-    global _VIEWS
-    _VIEWS = views
 
 
 # --- the kernel: one cycle of estimation on the rows ----------------------------------------
@@ -571,7 +404,7 @@ KERNEL = kernels.Kernel(
     (estimation, phase_plane, common, sys.modules[__name__]),
     "the BCU's estimate stage",
     compile_s=25.0,  # 15-36 s measured (docs/SPEED.md)
-    hashed=(records, _params_module),
+    hashed=(records, rows, _params_module),
 )
 
 
@@ -593,8 +426,8 @@ def warm(p: BcuParams | None = None) -> float:
     p = load_bcu_params() if p is None else p
     inp = records.BcuInputs(0.0, (0.0,) * N_WHEELS, (0.0,) * N_WHEELS, 0.0, 0.0, 0.0)
     KERNEL.call(
-        np.array(state_row(EstimatorState())),
-        np.array(input_row(inp)),
+        np.array(rows.to_row(EstimatorState())),
+        np.array(rows.to_row(inp)),
         params_view(p, True),
         np.empty(STATE_SIZE),
         np.empty(ESTIMATE_SIZE),
