@@ -9,13 +9,45 @@ power allowance (kW) becomes a shaft torque limit at the present motor speed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from ebus_bcu.bcu import frame_signals, initial_state, step
+import numpy as np
+
+from ebus_bcu import bcu, rows
+from ebus_bcu.bcu import frame_signals_row, initial_state
 from ebus_bcu.params import BcuParams
-from ebus_bcu.records import BcuInputs, BcuOutputs, BcuState
-from ebus_bcu.stages import estimate
+from ebus_bcu.records import N_WHEELS, BcuInputs, BcuOutputs, BcuState
+from ebus_bcu.rows import (
+    INPUT_SIZE,
+    O_ABS_ACTIVE,
+    O_VALVE_CMD,
+    OUTPUT_SIZE,
+    STATE_SIZE,
+    U_AVAIL_DRIVE,
+    U_AVAIL_REGEN,
+    U_AX,
+    U_CHAMBER,
+    U_DEMAND_DECEL,
+    U_FAULT_FLAGS,
+    U_MCU_VALID,
+    U_MOTOR,
+    U_MOTOR_SPEED,
+    U_OMEGA,
+    U_PEDAL,
+    U_REGEN_ALLOWANCE,
+    U_REGEN_ALLOWANCE_VALID,
+    U_REGEN_ENABLE,
+    U_SUPPLY,
+    U_T,
+    U_VCU_DEMAND_VALID,
+    U_VEHICLE_MODE,
+    U_YAW,
+    params_view,
+)
+from ebus_bcu.stages.estimate import S_OFFSET
+from ebus_bcu.strategies import STRATEGY_CODE
+from ebus_msgs_py import kernels
 
 DEMAND_FRAME = "VCU_BrakeDemand"
 ALLOWANCE_FRAME = "VCU_RegenAllowance"
@@ -52,11 +84,16 @@ class BcuIoInputs:
 @dataclass(frozen=True)
 class BcuIoOutputs:
     """/io/valve_cmd per wheel (+1 inflate, 0 hold, -1 exhaust) and the per-wheel ABS flags;
-    ``law`` is the full control-law output of the cycle (None when de-energised)."""
+    ``law`` is the full control-law output of the cycle (None when de-energised), built from
+    its row ``law_row`` when read."""
 
     valve_cmd: tuple[int, int, int, int]
     abs_active: tuple[bool, bool, bool, bool]
-    law: BcuOutputs | None = None
+    law_row: Any = field(default=None, compare=False, repr=False)
+
+    @property
+    def law(self) -> BcuOutputs | None:
+        return None if self.law_row is None else rows.from_row(BcuOutputs, self.law_row)
 
 
 #: What the valve lines read when the BCU is dead (node_stop): de-energised = inflate.
@@ -73,8 +110,9 @@ def _values(rx: Any, name: str) -> tuple[bool, dict[str, float]]:
     return bool(frame.valid and frame.values is not None), frame.values or _NO_VALUES
 
 
-def bcu_inputs(t_s: float, io: BcuIoInputs, rx: Any) -> BcuInputs:
-    """The control law's inputs from the I/O values and the E2E-checked frames."""
+def put_inputs(u: Any, t_s: float, io: BcuIoInputs, rx: Any) -> None:
+    """The control law's input row ``u`` (`rows.INPUTS`) from the I/O values and the
+    E2E-checked frames."""
     demand_ok, dem = _values(rx, DEMAND_FRAME)
     allow_ok, alw = _values(rx, ALLOWANCE_FRAME)
     mcu_ok, mcu = _values(rx, MCU_FRAME)
@@ -83,42 +121,70 @@ def bcu_inputs(t_s: float, io: BcuIoInputs, rx: Any) -> BcuInputs:
     power_w = alw.get("RegenPowerAllowance", 0.0) * 1e3
     if abs(motor_speed) > MIN_POWER_LIMIT_SPEED_RAD_S:
         allowance = min(allowance, power_w / abs(motor_speed))
-    return BcuInputs(
-        t_s=t_s,
-        wheel_speed_rad_s=io.wheel_speed_rad_s,
-        chamber_pressure_pa=io.chamber_pressure_pa,
-        foot_valve_pressure_pa=io.foot_valve_pressure_pa,
-        accel_x_mps2=io.accel_x_mps2,
-        yaw_rate_rad_s=io.yaw_rate_rad_s,
-        pedal_travel=dem.get("PedalTravel", 0.0) / 100.0,
-        demand_decel_mps2=dem.get("DemandDecel", 0.0),
-        vehicle_mode=int(dem.get("VehicleMode", 0)),
-        vcu_demand_valid=demand_ok,
-        regen_allowance_nm=max(allowance, 0.0),
-        regen_enable=bool(alw.get("RegenEnable", 0.0)),
-        regen_allowance_valid=allow_ok,
-        mcu_actual_torque_nm=mcu.get("ActualTorque", 0.0),
-        mcu_motor_speed_rad_s=motor_speed,
-        mcu_avail_regen_nm=mcu.get("AvailRegenTorque", 0.0),
-        mcu_avail_drive_nm=mcu.get("AvailDriveTorque", 0.0),
-        mcu_fault_flags=int(mcu.get("FaultFlags", 0)),
-        mcu_valid=mcu_ok,
-    )
+    bcu.check_inputs(io)
+    u[U_T] = t_s
+    for i in range(N_WHEELS):
+        u[U_OMEGA + i] = float(io.wheel_speed_rad_s[i])
+        u[U_CHAMBER + i] = float(io.chamber_pressure_pa[i])
+    u[U_SUPPLY] = float(io.foot_valve_pressure_pa)
+    u[U_AX] = float(io.accel_x_mps2)
+    u[U_YAW] = float(io.yaw_rate_rad_s)
+    u[U_PEDAL] = dem.get("PedalTravel", 0.0) / 100.0
+    u[U_DEMAND_DECEL] = float(dem.get("DemandDecel", 0.0))
+    u[U_VEHICLE_MODE] = float(int(dem.get("VehicleMode", 0)))
+    u[U_VCU_DEMAND_VALID] = 1.0 if demand_ok else 0.0
+    u[U_REGEN_ALLOWANCE] = float(max(allowance, 0.0))
+    u[U_REGEN_ENABLE] = 1.0 if alw.get("RegenEnable", 0.0) else 0.0
+    u[U_REGEN_ALLOWANCE_VALID] = 1.0 if allow_ok else 0.0
+    u[U_MOTOR] = float(mcu.get("ActualTorque", 0.0))
+    u[U_MOTOR_SPEED] = float(motor_speed)
+    u[U_AVAIL_REGEN] = float(mcu.get("AvailRegenTorque", 0.0))
+    u[U_AVAIL_DRIVE] = float(mcu.get("AvailDriveTorque", 0.0))
+    u[U_FAULT_FLAGS] = float(int(mcu.get("FaultFlags", 0)))
+    u[U_MCU_VALID] = 1.0 if mcu_ok else 0.0
+
+
+def bcu_inputs(t_s: float, io: BcuIoInputs, rx: Any) -> BcuInputs:
+    """The control law's inputs from the I/O values and the E2E-checked frames, as a record
+    (`put_inputs`)."""
+    u = [0.0] * INPUT_SIZE
+    put_inputs(u, t_s, io, rx)
+    return rows.from_row(BcuInputs, u)
 
 
 class BcuApp:
-    """Holds the BCU state between cycles."""
+    """Holds the BCU state between cycles, as its row (`rows.STATE`; ``state`` gives the
+    record). The step runs compiled (numpy rows) when ``ebus_msgs_py.kernels.available()`` as
+    the app is built, else interpreted (lists), with the same results."""
 
     def __init__(self, params: BcuParams, strategy: str | None = None) -> None:
         if strategy is not None and strategy != params.strategy:
             params = replace(params, strategy=strategy)
         self.params = params
-        estimate.prepare(params)  # the compiled estimate stage loaded before the first cycle
-        self.state: BcuState = initial_state(params)
-        self.last: BcuOutputs | None = None
-        self.last_inputs: BcuInputs | None = None
+        self.compiled = kernels.available()
+        bcu.prepare(params)  # the compiled step loaded before the first cycle
+        self._pk = params_view(params, self.compiled)
+        self._code = STRATEGY_CODE[params.strategy]
+        x = rows.to_row(initial_state(params))
+        if self.compiled:
+            self._x, self._y = np.array(x), np.empty(STATE_SIZE)
+            self._u, self._out = np.zeros(INPUT_SIZE), np.empty(OUTPUT_SIZE)
+        else:
+            self._x, self._y = x, [0.0] * STATE_SIZE
+            self._u, self._out = [0.0] * INPUT_SIZE, [0.0] * OUTPUT_SIZE
+        self._last: list[float] | None = None  # the outputs row of the last cycle
         self._answer: tuple[BcuIoOutputs, dict[str, dict[str, float]]] | None = None
         self._answer_t_ns = -1
+
+    @property
+    def state(self) -> BcuState:
+        """The BCU's state after the last cycle (a record built from its row)."""
+        return rows.from_row(BcuState, self._x)
+
+    @property
+    def last(self) -> BcuOutputs | None:
+        """The control law's outputs of the last cycle (None before the first)."""
+        return None if self._last is None else rows.from_row(BcuOutputs, self._last)
 
     def cycle(
         self, n: int, t_ns: int, inputs: BcuIoInputs, rx: Any
@@ -132,23 +198,32 @@ class BcuApp:
         """
         if self._answer is not None and t_ns == self._answer_t_ns:
             return self._answer
-        law_in = bcu_inputs(t_ns * 1e-9, inputs, rx)
-        self.state, out = step(self.state, law_in, self.params)
-        self.last, self.last_inputs = out, law_in
+        u = self._u
+        put_inputs(u, t_ns * 1e-9, inputs, rx)
+        if self.compiled:
+            bcu.KERNEL.call(self._x, u, self._pk, self._y, self._out)
+            o = self._out.tolist()
+        else:
+            bcu.bcu_cycle(self._x, u, self._pk, self._y, self._out)
+            o = list(self._out)
+        self._x, self._y = self._y, self._x
+        self._last = o
+        valves = tuple(int(o[O_VALVE_CMD + i]) for i in range(N_WHEELS))
+        active = tuple(o[O_ABS_ACTIVE + i] != 0.0 for i in range(N_WHEELS))
         self._answer = (
-            BcuIoOutputs(out.valve_cmd, out.abs_active, out),
-            frame_signals(out, self.params),
+            BcuIoOutputs(valves, active, o),  # type: ignore[arg-type]
+            frame_signals_row(o, self._code),
         )
         self._answer_t_ns = t_ns
         return self._answer
 
     def counters(self) -> dict[str, float]:
         """Diagnostic counters of the control law."""
-        o = self.last
+        o, x = self._last, self._x
         return {
-            "fallback_active": float(o.fallback_active) if o else 0.0,
-            "fallback_entries": self.state.supervisor.entries,  # after start-up (supervise.py)
-            "fault_sensor_mask": float(o.fault_sensor_mask) if o else 0.0,
-            "mass_estimate_kg": o.mass_estimate_kg if o else self.params.mass_initial_kg,
-            "accel_offset_mps2": self.state.estimator.accel_offset_mps2,
+            "fallback_active": o[rows.O_FALLBACK] if o else 0.0,
+            "fallback_entries": int(x[rows.BS_SUPERVISOR + rows.SV_ENTRIES]),  # supervise.py
+            "fault_sensor_mask": o[rows.O_SENSOR_MASK] if o else 0.0,
+            "mass_estimate_kg": o[rows.O_MASS] if o else self.params.mass_initial_kg,
+            "accel_offset_mps2": float(x[rows.BS_ESTIMATOR + S_OFFSET]),
         }

@@ -19,28 +19,22 @@ wheel (laws/phase_plane.py) with F_x from ``fx_estimator``:
 Signs as in records.py (brake torque positive = braking, accelerations negative when
 slowing down).
 
-The stage is written once, as a kernel in numba's subset of Python (`estimate_cycle` and what it
-calls: ebus_msgs_py.kernels): the state a flat float row with named offsets generated from
-`EstimatorState`'s field list (``S_*``, the sensors' health at ``S_SENSORS`` with the offsets of
-laws/estimation.py), the inputs it reads a row of `BcuInputs`' fields (``U_*``), its `Estimate` a
-row generated from that record's fields (``E_*``), and the parameters a view of `BcuParams` built
-once per parameter set (`params_view`: a record array compiled, a NamedTuple interpreted, the same
-fields and values). `estimate` packs the records into rows, runs the kernel compiled when
-``ebus_msgs_py.kernels.available()`` (else interpreted, with the same results bit for bit) and
-returns the records; the state it returned last is not packed again (its row is kept).
+The stage is written once, in numba's subset of Python (`estimate_rows` and what it calls;
+ebus_msgs_py.kernels), and runs compiled within the BCU step's kernel (ebus_bcu.bcu): the state a
+flat float row with named offsets generated from `EstimatorState`'s field list (``S_*``, the
+sensors' health at ``S_SENSORS`` with the offsets of laws/estimation.py; the estimator's part
+is at offset 0 of the step's state row), the inputs the row of `BcuInputs` (``rows.U_*``), its
+`Estimate` a row generated from that record's fields (``E_*``), and the parameters the view of
+`BcuParams` (`ebus_bcu.rows.params_view`). `estimate` runs the stage alone on the records,
+interpreted (tests, tools).
 """
 
 from __future__ import annotations
 
-import sys
-import time
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from ebus_bcu import params as _params_module
-from ebus_bcu import records, rows
-from ebus_bcu.laws import common, estimation, phase_plane
+from ebus_bcu import rows
+from ebus_bcu.laws import estimation
 from ebus_bcu.laws.common import rear_wheel_torque_nm
 from ebus_bcu.laws.estimation import (
     AXLE_PARTNER,
@@ -72,7 +66,6 @@ from ebus_bcu.rows import (
     U_YAW,
     params_view,
 )
-from ebus_msgs_py import kernels
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -121,38 +114,14 @@ E_EXCLUDED_S = _ESTIMATE.at("excluded_s")
 def estimate(
     state: EstimatorState, inp: BcuInputs, p: BcuParams
 ) -> tuple[EstimatorState, Estimate]:
-    """One cycle of estimation (see the module docstring): `estimate_cycle` on the records,
-    compiled when ``ebus_msgs_py.kernels.available()``."""
+    """One cycle of estimation (see the module docstring): `estimate_cycle` on the records'
+    rows, interpreted (the BCU step runs it compiled, within its own kernel: ebus_bcu.bcu)."""
     for name in ("wheel_speed_rad_s", "chamber_pressure_pa"):
         if len(getattr(inp, name)) != N_WHEELS:
             raise ValueError(f"BcuInputs.{name}: expected {N_WHEELS} values (fl, fr, rl, rr)")
-    compiled = kernels.available()
-    pk = params_view(p, compiled)
-    last = _LAST  # (state record, its row): the state this stage returned last, in a row
-    x = last[1] if last[0] is state and isinstance(last[1], np.ndarray) == compiled else None
-    if x is None:
-        x = rows.to_row(state)
-    u = rows.to_row(inp)
-    if compiled:
-        if not isinstance(x, np.ndarray):
-            x = np.array(x)
-        y, out = np.empty(STATE_SIZE), np.empty(ESTIMATE_SIZE)
-        KERNEL.call(x, np.array(u), pk, y, out)
-        new_state, est = rows.from_row(EstimatorState, y), rows.from_row(Estimate, out)
-    else:
-        y, out = [0.0] * STATE_SIZE, [0.0] * ESTIMATE_SIZE
-        estimate_cycle(x, u, pk, y, out)
-        new_state, est = rows.from_row(EstimatorState, y), rows.from_row(Estimate, out)
-    _set_last((new_state, y))
-    return new_state, est
-
-
-_LAST: tuple[Any, Any] = (None, None)
-
-
-def _set_last(last: tuple[Any, Any]) -> None:
-    global _LAST
-    _LAST = last  # one tuple: a thread reads a record and its row together
+    y, out = [0.0] * STATE_SIZE, [0.0] * ESTIMATE_SIZE
+    estimate_cycle(rows.to_row(state), rows.to_row(inp), params_view(p, False), y, out)
+    return rows.from_row(EstimatorState, y), rows.from_row(Estimate, out)
 
 
 # --- the kernel: one cycle of estimation on the rows ----------------------------------------
@@ -161,12 +130,13 @@ def _set_last(last: tuple[Any, Any]) -> None:
 def estimate_cycle(x: Any, u: Any, pk: Any, y: Any, out: Any) -> int:
     """One cycle of estimation (the module docstring): state row ``x`` and input row ``u`` to the
     new state row ``y`` and the estimate row ``out``; ``pk`` holds the parameters' view at 0."""
-    _estimate(x, u, pk[0], y, out)
+    estimate_rows(x, u, pk[0], y, out)
     return 0
 
 
-def _estimate(x: Any, u: Any, p: BcuParams, y: Any, out: Any) -> None:
-    """`estimate_cycle` with the parameters' view ``p``."""
+def estimate_rows(x: Any, u: Any, p: BcuParams, y: Any, out: Any) -> None:
+    """`estimate_cycle` with the parameters' view ``p`` (the BCU step's kernel calls this; it
+    writes the estimator's part of ``y`` only, at offset 0 of the step's state row)."""
     initialised = x[S_INITIALISED] != 0.0
     dt = sample_interval_s(initialised, x[S_T], u[U_T], p)
     omega = [0.0] * N_WHEELS
@@ -397,39 +367,3 @@ def put_estimate(
         out[E_DEMAND + i] = demand_nm[i]
         out[E_PNEUMATIC + i] = pneumatic_nm[i]
         out[E_EXCLUDED_S + i] = excluded_s[i]
-
-
-KERNEL = kernels.Kernel(
-    estimate_cycle,
-    (estimation, phase_plane, common, sys.modules[__name__]),
-    "the BCU's estimate stage",
-    compile_s=25.0,  # 15-36 s measured (docs/SPEED.md)
-    hashed=(records, rows, _params_module),
-)
-
-
-def prepare(p: BcuParams | None = None) -> None:
-    """Load the compiled kernel now if kernels run compiled and it is not loaded yet, so that a
-    BCU's first cycle does not wait for it (a realtime run would miss its first deadlines);
-    ``p``: the BCU's parameters (None: the shipped ones)."""
-    if kernels.available() and not KERNEL.loaded():
-        warm(p)
-
-
-def warm(p: BcuParams | None = None) -> float:
-    """Compile the kernel, or load it from numba's cache, now (scripts/test.sh runs this, so that
-    parallel workers do not compile it each), with parameters ``p`` (None: the shipped ones);
-    returns the seconds it took."""
-    from ebus_bcu.params import load_bcu_params
-
-    t0 = time.perf_counter()
-    p = load_bcu_params() if p is None else p
-    inp = records.BcuInputs(0.0, (0.0,) * N_WHEELS, (0.0,) * N_WHEELS, 0.0, 0.0, 0.0)
-    KERNEL.call(
-        np.array(rows.to_row(EstimatorState())),
-        np.array(rows.to_row(inp)),
-        params_view(p, True),
-        np.empty(STATE_SIZE),
-        np.empty(ESTIMATE_SIZE),
-    )
-    return time.perf_counter() - t0

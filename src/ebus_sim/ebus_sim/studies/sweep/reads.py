@@ -32,7 +32,7 @@ PACKAGE = "ebus_bcu"
 PARAMS_CLASS = "BcuParams"
 ESTIMATE_CLASS = "Estimate"
 #: the estimate stage's kernel body, and the call in it that writes the `Estimate` row by field
-ESTIMATE_BODY = "_estimate"
+ESTIMATE_BODY = "estimate_rows"
 ESTIMATE_WRITER = "put_estimate"
 BCU_PREFIX = "bcu."
 
