@@ -92,10 +92,13 @@ def valve_cycle(
     state: WarningState, braking: bool, p: BcuParams
 ) -> tuple[WarningState, tuple[int, int] | None]:
     """The power-up modulator cycle: the (wheel, command) to apply this cycle, or None
-    (`valve_cycle_row` on the records)."""
-    y = rows.to_row(state)
+    (`valve_cycle_row` on the records; ``state`` itself when its row did not change, as once the
+    cycle is complete)."""
+    x = rows.to_row(state)
+    y = list(x)
     wheel, cmd = valve_cycle_row(y, 0, braking, rows.params_view(p, False)[0])
-    return rows.from_row(WarningState, y), None if wheel < 0 else (wheel, cmd)
+    new_state = state if y == x else rows.from_row(WarningState, y)
+    return new_state, None if wheel < 0 else (wheel, cmd)
 
 
 def follows(
