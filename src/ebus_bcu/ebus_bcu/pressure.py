@@ -21,14 +21,25 @@ the command sent i cycles ago acts over [L - i T, L - (i - 1) T]): `ValveState.s
 once commanded, is kept at least ``valve_min_pulse_s`` and longer than the solenoid delay
 ``valve_solenoid_delay_s``: a coil that returns before its armature moved leaves it where it
 was (plant pneumatics.py), so a shorter pulse would do nothing while the prediction counted it.
+
+The controller is written once, in numba's subset of Python (ebus_msgs_py.kernels), on a valve
+state's row (``rows.VS_*``: the command, how long it is held, the commands sent: their number
+then the commands, newest first): `command_row`, `valve_for_target_row` and
+`pressure_at_next_command_row` read the state at an offset of one row and write the new one at
+an offset of another (or the same row at the same offset); `predicted_pressure_pa`,
+`commands_in_transit` and `min_pulse_s` take numbers and the parameters (the record or the
+kernel's view). `command`, `valve_for_target` and `pressure_at_next_command_pa` are their
+wrappers on `ValveState` records.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+from ebus_bcu import rows
 from ebus_bcu.records import ValveState
+from ebus_bcu.rows import VALVE_SIZE, VS_CMD, VS_HELD, VS_SENT, params_view
 from ebus_msgs_py.constants import VALVE_EXHAUST, VALVE_HOLD, VALVE_INFLATE
 
 if TYPE_CHECKING:
@@ -54,29 +65,66 @@ def min_pulse_s(p: BcuParams) -> float:
     return max(p.valve_min_pulse_s, cycles * p.cycle_s)
 
 
-def _sent(vs: ValveState, cmd: int, held_s: float, p: BcuParams) -> ValveState:
-    """The state after sending ``cmd`` this cycle (history trimmed to what is still in transit)."""
-    n = max(1, commands_in_transit(p))
-    return ValveState(cmd, held_s, ((cmd, *vs.sent))[:n])
+# --- the record API: ValveState records to rows, the row functions, back --------------------
+
+
+def command(vs: ValveState, cmd: int, p: BcuParams) -> ValveState:
+    """`command_row` on a record: valve state ``vs`` after commanding ``cmd``."""
+    y = [0.0] * VALVE_SIZE
+    command_row(rows.to_row(vs), 0, cmd, params_view(p, False)[0], y, 0)
+    return rows.from_row(ValveState, y)
+
+
+def valve_for_target(
+    vs: ValveState,
+    target_pa: float,
+    pressure_pa: float,
+    supply_pa: float,
+    p: BcuParams,
+    prefer_hold: bool = True,
+) -> ValveState:
+    """`valve_for_target_row` on a record: the next valve state after ``vs`` for a chamber
+    pressure target."""
+    y = [0.0] * VALVE_SIZE
+    pv = params_view(p, False)[0]
+    x = rows.to_row(vs)
+    valve_for_target_row(x, 0, target_pa, pressure_pa, supply_pa, pv, bool(prefer_hold), y, 0)
+    return rows.from_row(ValveState, y)
 
 
 def pressure_at_next_command_pa(
     vs: ValveState, pressure_pa: float, supply_pa: float, p: BcuParams
 ) -> float:
+    """`pressure_at_next_command_row` on a record."""
+    pv = params_view(p, False)[0]
+    return pressure_at_next_command_row(rows.to_row(vs), 0, pressure_pa, supply_pa, pv)
+
+
+# --- the row functions ----------------------------------------------------------------------
+
+
+def sent_at(x: Any, xat: int, k: int) -> float:
+    """The command sent ``k`` cycles ago (0: the newest) by the valve whose state is at ``xat``
+    of row ``x``; past the oldest one known, the oldest."""
+    return x[xat + VS_SENT + 1 + min(k, int(x[xat + VS_SENT]) - 1)]
+
+
+def pressure_at_next_command_row(
+    x: Any, xat: int, pressure_pa: float, supply_pa: float, p: BcuParams
+) -> float:
     """Chamber pressure when a command sent now starts acting (``valve_latency_s`` after the
-    sample ``pressure_pa``): the sample carried through the commands in transit, oldest first
-    (module docstring). A switch is charged only where it falls inside the window."""
+    sample ``pressure_pa``) by the valve whose state is at ``xat`` of row ``x``: the sample
+    carried through the commands in transit, oldest first (module docstring). A switch is
+    charged only where it falls inside the window."""
     lat, cyc = p.valve_latency_s, p.cycle_s
-    n = commands_in_transit(p)
-    hist = vs.sent + (vs.sent[-1],) * max(0, n + 1 - len(vs.sent))  # pad with the oldest known
-    x = pressure_pa
-    for i in range(n, 0, -1):  # the command sent i cycles ago
+    pa = pressure_pa
+    for i in range(commands_in_transit(p), 0, -1):  # the command sent i cycles ago
         start, end = max(0.0, lat - i * cyc), lat - (i - 1) * cyc
         if end - start <= 1e-12:
             continue
-        prev = hist[i] if start > 0.0 else hist[i - 1]
-        x = predicted_pressure_pa(hist[i - 1], x, supply_pa, prev, p, end - start)
-    return x
+        prev = sent_at(x, xat, i) if start > 0.0 else sent_at(x, xat, i - 1)
+        pa = predicted_pressure_pa(sent_at(x, xat, i - 1), pa, supply_pa, prev, p, end - start)
+    return pa
 
 
 def predicted_pressure_pa(
@@ -87,11 +135,14 @@ def predicted_pressure_pa(
     p: BcuParams,
     duration_s: float | None = None,
 ) -> float:
-    """Pressure one cycle ahead if ``cmd`` is applied (gauge Pa).
+    """Pressure one cycle ahead if ``cmd`` is applied (gauge Pa); after ``duration_s`` if given.
 
     Orifice-flow shape: filling is choked (constant rate proportional to the absolute supply
     pressure) below the critical pressure ratio and falls off as an ellipse above it; exhaust is
     choked, so the absolute pressure decays exponentially (towards atmosphere).
+
+    Row code too: a call without ``duration_s`` compiles with the default (numba resolves the
+    ``is None`` when it compiles; no optional value at run time).
     """
     if cmd == VALVE_HOLD:
         return pressure_pa
@@ -104,74 +155,122 @@ def predicted_pressure_pa(
             return pressure_pa  # the line cannot fill the chamber above its own pressure
         n = 4  # a few sub-steps of the fill law over one cycle
         pr_sup = supply_pa + atm
-        x = pressure_pa
+        pa = pressure_pa
         for _ in range(n):
-            ratio = (x + atm) / pr_sup
+            ratio = (pa + atm) / pr_sup
             if ratio <= CRITICAL_RATIO:
                 flow = 1.0
             else:
-                flow = math.sqrt(
-                    max(0.0, 1.0 - ((ratio - CRITICAL_RATIO) / (1 - CRITICAL_RATIO)) ** 2)
-                )
-            x = min(supply_pa, x + p.valve_inflate_rate_1_s * pr_sup * flow * flow_s / n)
-        return x
+                q = (ratio - CRITICAL_RATIO) / (1 - CRITICAL_RATIO)
+                flow = math.sqrt(max(0.0, 1.0 - squared(q)))
+            pa = min(supply_pa, pa + p.valve_inflate_rate_1_s * pr_sup * flow * flow_s / n)
+        return pa
     return max(0.0, (pressure_pa + atm) * math.exp(-flow_s / p.valve_exhaust_tau_s) - atm)
 
 
-def valve_for_target(
-    vs: ValveState,
+def squared(q: float) -> float:
+    """``q ** 2`` as Python computes it, compiled too: libm's pow, which is not always ``q * q``
+    (1 ulp apart for about 1 value in 1,000). numba turns ``q ** 2`` and ``pow(q, 2.0)`` into
+    ``q * q``; an exponent it cannot fold, ``2.0 + 0.0 * q`` (2.0 for every finite ``q``), keeps
+    the pow. A non-finite ``q`` gives NaN (not inf): the fill law's ``max(0.0, 1.0 - ...)`` takes
+    both to 0."""
+    return q ** (2.0 + 0.0 * q)
+
+
+def valve_for_target_row(
+    x: Any,
+    xat: int,
     target_pa: float,
     pressure_pa: float,
     supply_pa: float,
     p: BcuParams,
-    prefer_hold: bool = True,
-) -> ValveState:
-    """Next valve state for a chamber pressure target, from the pressure when a command sent
-    now starts acting: hold within ``pressure_deadband_pa``; else a pulse towards the target
-    once the error is at least ``valve_inflate_error_ratio`` (``valve_exhaust_error_ratio``)
-    times the step one minimum pulse of that state makes from there, else hold (module
-    docstring); without ``prefer_hold``, the state nearest the target (ratio 0.5); inside a
-    pulse, only a change towards less pressure (`command`)."""
-    pressure_pa = pressure_at_next_command_pa(vs, pressure_pa, supply_pa, p)
+    prefer_hold: bool,
+    y: Any,
+    yat: int,
+) -> None:
+    """Next valve state for a chamber pressure target, from the valve state at ``xat`` of row
+    ``x`` to the one written at ``yat`` of row ``y`` (`command_row`), from the pressure when a
+    command sent now starts acting: hold within ``pressure_deadband_pa``; else a pulse towards
+    the target once the error is at least ``valve_inflate_error_ratio``
+    (``valve_exhaust_error_ratio``) times the step one minimum pulse of that state makes from
+    there, else hold (module docstring); without ``prefer_hold``, the state nearest the target
+    (ratio 0.5); inside a pulse, only a change towards less pressure (`command_row`)."""
+    vs_cmd, vs_held = x[xat + VS_CMD], x[xat + VS_HELD]
+    pressure_pa = pressure_at_next_command_row(x, xat, pressure_pa, supply_pa, p)
     err = target_pa - pressure_pa
     if abs(err) <= p.pressure_deadband_pa:
-        return command(vs, VALVE_HOLD, p)
+        command_row(x, xat, VALVE_HOLD, p, y, yat)
+        return
     if err > 0.0:
         cmd, ratio = VALVE_INFLATE, p.valve_inflate_error_ratio
     else:
         cmd, ratio = VALVE_EXHAUST, p.valve_exhaust_error_ratio
     if not prefer_hold:
         ratio = NEAREST_STATE_RATIO
-    elif vs.cmd == VALVE_HOLD and p.valve_hold_relax_s > 0.0:
+    elif vs_cmd == VALVE_HOLD and p.valve_hold_relax_s > 0.0:
         # a hold relaxes to the nearest state over valve_hold_relax_s: no lasting offset
-        ratio += (NEAREST_STATE_RATIO - ratio) * min(1.0, vs.held_s / p.valve_hold_relax_s)
-    after = predicted_pressure_pa(cmd, pressure_pa, supply_pa, vs.cmd, p, min_pulse_s(p))
+        ratio += (NEAREST_STATE_RATIO - ratio) * min(1.0, vs_held / p.valve_hold_relax_s)
+    after = predicted_pressure_pa(cmd, pressure_pa, supply_pa, vs_cmd, p, min_pulse_s(p))
     step = abs(after - pressure_pa)
     need = ratio * step
     cap = p.valve_hold_max_error_share * target_pa
     if prefer_hold and need > cap:  # a relative torque error bounded (low targets: snow, ice)
         need = max(cap, min(need, NEAREST_STATE_RATIO * step))
-    return command(vs, cmd if step > 0.0 and abs(err) >= need else VALVE_HOLD, p)
+    command_row(x, xat, cmd if step > 0.0 and abs(err) >= need else VALVE_HOLD, p, y, yat)
 
 
-def command(vs: ValveState, cmd: int, p: BcuParams) -> ValveState:
-    """Command a valve state directly, honouring the minimum pulse of the present one.
+def command_row(x: Any, xat: int, cmd: float, p: BcuParams, y: Any, yat: int) -> None:
+    """Command a valve state directly, honouring the minimum pulse of the present one: the
+    state at ``xat`` of row ``x``, the new one written at ``yat`` of row ``y`` (``x`` may be
+    ``y`` with ``xat == yat``: in place; else the two must not overlap).
 
     Inside the minimum pulse only a change towards less pressure is taken (a release must not
     wait): cutting an inflate pulse short leaves the hold armature energised (its off-time was
     shorter than the solenoid delay), so in the history the cut pulse becomes what the valve
     does instead, the higher-pressure of the state before it and the new one (HOLD before,
     or the new command: EXHAUST -> INFLATE -> EXHAUST stays exhausting)."""
-    if cmd == vs.cmd:
-        return _sent(vs, cmd, vs.held_s + p.cycle_s, p)
-    if vs.held_s + 1e-12 >= min_pulse_s(p):
-        return _sent(vs, cmd, p.cycle_s, p)
-    if cmd > vs.cmd:
-        return _sent(vs, vs.cmd, vs.held_s + p.cycle_s, p)
-    sent = vs.sent
-    if vs.cmd == VALVE_INFLATE:
-        k = round(vs.held_s / p.cycle_s)
-        if k < len(sent):
-            instead = max(sent[k], cmd)
-            sent = (instead,) * k + sent[k:]
-    return _sent(ValveState(vs.cmd, vs.held_s, sent), cmd, p.cycle_s, p)
+    vs_cmd, vs_held = x[xat + VS_CMD], x[xat + VS_HELD]
+    if cmd == vs_cmd:
+        send_row(x, xat, cmd, vs_held + p.cycle_s, 0, 0.0, p, y, yat)
+    elif vs_held + 1e-12 >= min_pulse_s(p):
+        send_row(x, xat, cmd, p.cycle_s, 0, 0.0, p, y, yat)
+    elif cmd > vs_cmd:
+        send_row(x, xat, vs_cmd, vs_held + p.cycle_s, 0, 0.0, p, y, yat)
+    else:
+        k, instead = 0, 0.0
+        if vs_cmd == VALVE_INFLATE:
+            k = round(vs_held / p.cycle_s)
+            if k < int(x[xat + VS_SENT]):
+                instead = float(max(x[xat + VS_SENT + 1 + k], cmd))
+            else:
+                k = 0  # the history is kept as it is
+        send_row(x, xat, cmd, p.cycle_s, k, instead, p, y, yat)
+
+
+def send_row(
+    x: Any,
+    xat: int,
+    cmd: float,
+    held_s: float,
+    k: int,
+    instead: float,
+    p: BcuParams,
+    y: Any,
+    yat: int,
+) -> None:
+    """The state after sending ``cmd`` this cycle (held ``held_s``), written at ``yat`` of
+    ``y``: ``cmd`` before the commands of the state at ``xat`` of ``x``, the ``k`` newest of
+    them replaced by ``instead`` (`command_row`), trimmed to what is still in transit. Slots
+    past the new length are cleared up to ``y``'s previous length (``y`` holds a valve state
+    there, or zeros), so that the row is the record's (`rows.to_row`)."""
+    n = max(1, commands_in_transit(p))
+    top = int(y[yat + VS_SENT])
+    length = min(n, int(x[xat + VS_SENT]) + 1)
+    for j in range(length - 1, 0, -1):  # newest last: in place, each is read before written
+        y[yat + VS_SENT + 1 + j] = instead if j - 1 < k else x[xat + VS_SENT + j]
+    y[yat + VS_SENT + 1] = float(cmd)
+    for j in range(length, top):
+        y[yat + VS_SENT + 1 + j] = 0.0
+    y[yat + VS_SENT] = float(length)
+    y[yat + VS_CMD] = float(cmd)
+    y[yat + VS_HELD] = held_s
