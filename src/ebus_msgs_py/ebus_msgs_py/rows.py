@@ -9,7 +9,7 @@ a record nested in another sits at its own offset.
 How each kind of field is laid out (one float each unless said):
 
 - ``bool`` 1.0 / 0.0; ``int`` its value; ``str`` its index in the choices registered for the
-  field's name (`string_field`);
+  field's name (`string_field`); ``int | None`` its value, NaN for None;
 - ``F4``, ``B4``, ``I4`` (the wheel tuples): four values, wheel order fl, fr, rl, rr;
 - ``tuple[float | None, ...]``, ``tuple[int | None, ...]`` (one per wheel): four values, NaN for
   None (`NONE`; test with ``v != v``);
@@ -119,6 +119,8 @@ def _kind(cls: type, f: dataclasses.Field) -> tuple[str, int, Any]:
         return "scalar", 1, f.name
     if t in _SCALARS:
         return "scalar", 1, t
+    if t == "int | None":
+        return "optional_int", 1, "int"
     if t in _FOURS:
         return "four", _N, _FOURS[t]
     if t in _OPTIONAL_FOURS:
@@ -154,6 +156,8 @@ def put(row: list[float], at: int, record: Any) -> None:
         v, i = getattr(record, f.name), at + f.at
         if f.kind == "scalar":
             row[i] = float(_CHOICES[f.elem].index(v)) if f.elem in _CHOICES else float(v)
+        elif f.kind == "optional_int":
+            row[i] = NONE if v is None else float(v)
         elif f.kind == "four":
             row[i : i + _N] = [float(e) for e in v]
         elif f.kind == "optional_four":
@@ -207,6 +211,8 @@ def from_row(cls: type, row: Sequence[float], at: int = 0) -> Any:
         i = at + f.at
         if f.kind == "scalar":
             values[f.name] = _scalar(row[i], f.elem)
+        elif f.kind == "optional_int":
+            values[f.name] = None if row[i] != row[i] else int(row[i])
         elif f.kind == "four":
             values[f.name] = tuple(_scalar(row[i + k], f.elem) for k in range(_N))
         elif f.kind == "optional_four":
