@@ -9,16 +9,30 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from ebus_mcu import mcu
 from ebus_mcu.mcu import (
     BMS_FRAME,
+    INPUT_SIZE,
+    MS_INVALID,
+    MS_REJECTED,
+    O_FAULT_FLAGS,
+    O_TORQUE,
+    OUTPUT_SIZE,
     REQUEST_FRAME,
+    STATE_SIZE,
+    STATUS_AT,
     STATUS_FRAME,
-    McuInputs,
     McuOutputs,
+    McuState,
     initial_state,
-    step,
+    outputs_of,
+    put_inputs,
 )
 from ebus_mcu.params import McuParams
+from ebus_msgs_py import kernels, rows
+from ebus_msgs_py.rows import params_view
 
 
 @dataclass(frozen=True)
@@ -41,28 +55,63 @@ DEENERGISED = McuIoOutputs(0.0)
 
 
 class McuApp:
-    """Holds the MCU state between cycles."""
+    """Holds the MCU state between cycles, as its row (`McuState`'s; ``state`` gives the
+    record). The step runs compiled (numpy rows) when ``ebus_msgs_py.kernels.available()`` as
+    the app is built, else interpreted (lists), with the same results."""
 
     def __init__(self, params: McuParams) -> None:
         self.params = params
-        self.state = initial_state(params)
-        self.last: McuOutputs | None = None
+        self.compiled = kernels.available()
+        mcu.prepare(params)  # the compiled step loaded before the first cycle
+        self._pk = params_view(params, self.compiled)
+        x = rows.to_row(initial_state(params))
+        if self.compiled:
+            self._x, self._y = np.array(x), np.empty(STATE_SIZE)
+            self._u, self._out = np.zeros(INPUT_SIZE), np.empty(OUTPUT_SIZE)
+        else:
+            self._x, self._y = x, [0.0] * STATE_SIZE
+            self._u, self._out = [0.0] * INPUT_SIZE, [0.0] * OUTPUT_SIZE
+        self._last: list[float] | None = None  # the outputs row of the last cycle
+
+    @property
+    def state(self) -> McuState:
+        """The MCU's state after the last cycle (a record built from its row)."""
+        return rows.from_row(McuState, self._x)
+
+    @property
+    def last(self) -> McuOutputs | None:
+        """The outputs of the last cycle (None before the first)."""
+        return None if self._last is None else outputs_of(self._last)
 
     def cycle(
         self, n: int, t_ns: int, inputs: McuIoInputs, rx: Any
     ) -> tuple[McuIoOutputs, dict[str, dict[str, float]]]:
         """Cycle ``n`` at ``t_ns``; ``rx`` is the MCU's CanReceiver, fed and polled."""
-        mcu_inputs = McuInputs.from_rx(
-            rx[REQUEST_FRAME], rx[BMS_FRAME], inputs.motor_speed_rad_s, inputs.motor_torque_nm
+        request, bms, u = rx[REQUEST_FRAME], rx[BMS_FRAME], self._u
+        put_inputs(
+            u,
+            request.values,
+            request.status,
+            bms.values,
+            bms.status,
+            inputs.motor_speed_rad_s,
+            inputs.motor_torque_nm,
         )
-        self.state, out = step(self.state, mcu_inputs, self.params)
-        self.last = out
-        return McuIoOutputs(out.torque_cmd_nm), {STATUS_FRAME: out.status}
+        if self.compiled:
+            mcu.KERNEL.call(self._x, u, self._pk, self._y, self._out)
+            o = self._out.tolist()
+        else:
+            mcu.mcu_cycle(self._x, u, self._pk, self._y, self._out)
+            o = list(self._out)
+        self._x, self._y = self._y, self._x
+        self._last = o
+        return McuIoOutputs(o[O_TORQUE]), {STATUS_FRAME: {name: o[i] for name, i in STATUS_AT}}
 
     def counters(self) -> dict[str, float]:
         """Diagnostic counters of the control law."""
+        x, o = self._x, self._last
         return {
-            "rejected_requests": self.state.rejected_requests,
-            "invalid_request_cycles": self.state.invalid_cycles,
-            "fault_flags": self.last.fault_flags if self.last else 0,
+            "rejected_requests": int(x[MS_REJECTED]),
+            "invalid_request_cycles": int(x[MS_INVALID]),
+            "fault_flags": int(o[O_FAULT_FLAGS]) if o else 0,
         }

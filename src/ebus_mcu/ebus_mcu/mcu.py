@@ -1,6 +1,6 @@
 """Motor control unit: a CAN torque request in, a shaft torque command within limits out.
 
-Pure Python (no rclpy): the MCU node and the batch engine call the same `step`, once per bus
+Pure Python (no rclpy): the MCU node and the batch engine call the same step, once per bus
 cycle. Each cycle, in order (the full rules: docs/MODELS.md, "The MCU"):
 
 1. Request check: the request counts only when the CanReceiver says the frame is E2E OK and
@@ -13,6 +13,14 @@ cycle. Each cycle, in order (the full rules: docs/MODELS.md, "The MCU"):
 4. Torque rate limit while the request is valid; a lost or invalid request ramps the command to
    zero (`zero_torque_deadline_s` bounds when it is zero).
 
+The cycle is `mcu_cycle`: a kernel (ebus_msgs_py.kernels) written once in numba's subset of
+Python over flat float rows (the `McuState` row, the `McuInputRow` and `McuOutputRow` rows of
+this module), run compiled, or interpreted on lists with the same results bit for bit
+(``EBUS_COMPILED=0``, or without numba). The MCU's application (app.py) runs it on its rows once
+a cycle; ``step(state, inputs, params) -> (state, outputs)`` runs it on the records (tests,
+tools). The DBC ranges it checks and saturates to are constants read from the CAN matrix at
+import (a compiled kernel freezes them; the DBC file is in its cache key).
+
 Sign convention (docs/INTERFACES.md): shaft torque positive drives, negative brakes (regen);
 motor speed positive when the bus rolls forward; with efficiency ``eta`` the battery sees
 ``T * omega / eta`` motoring and ``T * omega * eta`` generating. FaultFlags: the DBC comment of
@@ -22,13 +30,23 @@ MCU_Status.
 from __future__ import annotations
 
 import math
+import sys
+import time
+import types
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 from typing import Any
 
+import numpy as np
+
+from ebus_mcu import params as _params_module
 from ebus_mcu.params import McuParams
+from ebus_msgs_py import can as _can
+from ebus_msgs_py import e2e as _e2e
+from ebus_msgs_py import kernels, rows
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.e2e import E2EParams, E2EStatus
+from ebus_msgs_py.rows import params_view
 
 REQUEST_FRAME = "BCU_MotorTorqueRequest"
 STATUS_FRAME = "MCU_Status"
@@ -97,8 +115,167 @@ class McuOutputs:
     request_valid: bool
 
 
+# --- the rows ---------------------------------------------------------------------------------
+
+#: a receiver verdict in a row: its index in E2EStatus; the codes a consumer may act on
+E2E_CODE = {s: float(i) for i, s in enumerate(E2EStatus)}
+E2E_VALID = tuple(E2E_CODE[s] for s in E2EStatus if s.valid)
+E2E_OK = E2E_CODE[E2EStatus.OK]
+E2E_TIMEOUT = E2E_CODE[E2EStatus.TIMEOUT]
+E2E_NO_DATA = E2E_CODE[E2EStatus.NO_DATA]
+
+#: the request's signals the step reads (all but the CRC); those of BMS_Status it reads
+REQUEST_SIGNALS = tuple(n for n in matrix().frame(REQUEST_FRAME).signals if n != "CRC")
+BMS_SIGNALS = ("BmsFault", "MaxChargePower", "MaxDischargePower")
+#: the MCU_Status application signals (the sender adds CRC and AliveCounter)
+STATUS_SIGNALS = (
+    "FaultFlags",
+    "ActualTorque",
+    "MotorSpeed",
+    "AvailRegenTorque",
+    "AvailDriveTorque",
+)
+
+
+def _frame_fields(prefix: str, signals: tuple[str, ...]) -> list[tuple[str, str]]:
+    """A received frame in a row: a flag for "no values", the verdict's code, then each signal
+    (NaN when the values lack it)."""
+    return [(f"{prefix}_none", "bool"), (f"{prefix}_status", "int")] + [
+        (f"{prefix}_{name}", "float") for name in signals
+    ]
+
+
+#: The inputs row: what `McuInputs` carries.
+McuInputRow = make_dataclass(
+    "McuInputRow",
+    [
+        *_frame_fields("request", REQUEST_SIGNALS),
+        *_frame_fields("bms", BMS_SIGNALS),
+        ("motor_speed_rad_s", "float"),
+        ("motor_torque_nm", "float"),
+    ],
+    frozen=True,
+    namespace={"__module__": __name__},
+)
+#: The outputs row: what `McuOutputs` carries, the status signals by name.
+McuOutputRow = make_dataclass(
+    "McuOutputRow",
+    [
+        ("torque_cmd_nm", "float"),
+        *((f"status_{name}", "float") for name in STATUS_SIGNALS),
+        ("fault_flags", "int"),
+        ("drive_limit_nm", "float"),
+        ("regen_limit_nm", "float"),
+        ("request_valid", "bool"),
+    ],
+    frozen=True,
+    namespace={"__module__": __name__},
+)
+
+_S, _U, _O = rows.layout(McuState), rows.layout(McuInputRow), rows.layout(McuOutputRow)
+STATE_SIZE, INPUT_SIZE, OUTPUT_SIZE = _S.size, _U.size, _O.size
+MS_TORQUE = _S.at("torque_cmd_nm")
+MS_COUNTER = _S.at("last_request_counter")
+MS_REJECTED = _S.at("rejected_requests")
+MS_INVALID = _S.at("invalid_cycles")
+MS_CYCLES = _S.at("cycles")
+U_REQUEST_NONE = _U.at("request_none")
+U_REQUEST_STATUS = _U.at("request_status")
+U_ALIVE_COUNTER = _U.at("request_AliveCounter")
+U_REQUEST_MODE = _U.at("request_RequestMode")
+U_TORQUE_REQUEST = _U.at("request_TorqueRequest")
+U_BMS_NONE = _U.at("bms_none")
+U_BMS_STATUS = _U.at("bms_status")
+U_BMS_FAULT = _U.at("bms_BmsFault")
+U_MAX_CHARGE_POWER = _U.at("bms_MaxChargePower")
+U_MAX_DISCHARGE_POWER = _U.at("bms_MaxDischargePower")
+U_MOTOR_SPEED = _U.at("motor_speed_rad_s")
+U_MOTOR_TORQUE = _U.at("motor_torque_nm")
+O_TORQUE = _O.at("torque_cmd_nm")
+O_FAULT_FLAGS_SIGNAL = _O.at("status_FaultFlags")
+O_ACTUAL_TORQUE = _O.at("status_ActualTorque")
+O_MOTOR_SPEED = _O.at("status_MotorSpeed")
+O_AVAIL_REGEN = _O.at("status_AvailRegenTorque")
+O_AVAIL_DRIVE = _O.at("status_AvailDriveTorque")
+O_FAULT_FLAGS = _O.at("fault_flags")
+O_DRIVE_LIMIT = _O.at("drive_limit_nm")
+O_REGEN_LIMIT = _O.at("regen_limit_nm")
+O_REQUEST_VALID = _O.at("request_valid")
+#: (name, offset) of every status signal in the outputs row, of every signal in the inputs row
+STATUS_AT = tuple((name, _O.at(f"status_{name}")) for name in STATUS_SIGNALS)
+REQUEST_AT = tuple((name, _U.at(f"request_{name}")) for name in REQUEST_SIGNALS)
+BMS_AT = tuple((name, _U.at(f"bms_{name}")) for name in BMS_SIGNALS)
+
+#: the request check: offset, DBC minimum and maximum, integer-coded, of every signal it checks
+_CHECKED = tuple(n for n in REQUEST_SIGNALS if n != "AliveCounter")
+_REQUEST_SPEC = matrix().frame(REQUEST_FRAME).signals
+RANGE_AT = tuple(_U.at(f"request_{n}") for n in _CHECKED)
+RANGE_MIN = tuple(float(_REQUEST_SPEC[n].minimum) for n in _CHECKED)
+RANGE_MAX = tuple(float(_REQUEST_SPEC[n].maximum) for n in _CHECKED)
+RANGE_ENUM = tuple(n in _ENUM_SIGNALS for n in _CHECKED)
+
+
+def _saturation(name: str) -> tuple[float, float, float]:
+    """(minimum, maximum, scale) of MCU_Status signal ``name`` (`SignalSpec.saturate`)."""
+    sig = matrix().frame(STATUS_FRAME).signals[name]
+    return float(sig.minimum), float(sig.maximum), float(sig.scale)
+
+
+SAT_ACTUAL_TORQUE = _saturation("ActualTorque")
+SAT_MOTOR_SPEED = _saturation("MotorSpeed")
+SAT_AVAIL_REGEN = _saturation("AvailRegenTorque")
+SAT_AVAIL_DRIVE = _saturation("AvailDriveTorque")
+
+
+def put_frame(
+    u: Any, at: int, slots: tuple[tuple[str, int], ...], values: Any, status: E2EStatus
+) -> None:
+    """A received frame's values (None: none yet) and verdict into the inputs row ``u``: the
+    flag at ``at``, the verdict's code after it, each signal at its offset in ``slots``."""
+    u[at] = 1.0 if values is None else 0.0
+    u[at + 1] = E2E_CODE[status]
+    get = (values or {}).get
+    for name, i in slots:
+        u[i] = float(get(name, math.nan))
+
+
+def put_inputs(
+    u: Any,
+    request: Any,
+    request_status: E2EStatus,
+    bms: Any,
+    bms_status: E2EStatus,
+    motor_speed_rad_s: float,
+    motor_torque_nm: float,
+) -> None:
+    """The inputs row ``u`` (`McuInputRow`) of one cycle (`McuInputs`' fields); ValueError
+    (naming the values) on a non-finite motor feedback."""
+    speed, measured = float(motor_speed_rad_s), float(motor_torque_nm)
+    if not (math.isfinite(speed) and math.isfinite(measured)):
+        raise ValueError(f"mcu: non-finite motor feedback (speed {speed}, torque {measured})")
+    put_frame(u, U_REQUEST_NONE, REQUEST_AT, request, request_status)
+    put_frame(u, U_BMS_NONE, BMS_AT, bms, bms_status)
+    u[U_MOTOR_SPEED] = speed
+    u[U_MOTOR_TORQUE] = measured
+
+
+def outputs_of(o: Any) -> McuOutputs:
+    """The `McuOutputs` record of the outputs row ``o``."""
+    return McuOutputs(
+        torque_cmd_nm=float(o[O_TORQUE]),
+        status={name: float(o[i]) for name, i in STATUS_AT},
+        fault_flags=int(o[O_FAULT_FLAGS]),
+        drive_limit_nm=float(o[O_DRIVE_LIMIT]),
+        regen_limit_nm=float(o[O_REGEN_LIMIT]),
+        request_valid=o[O_REQUEST_VALID] != 0.0,
+    )
+
+
 def initial_state(params: McuParams | None = None) -> McuState:
     return McuState()
+
+
+# --- the laws (row code: ``params`` is an McuParams or its view) ------------------------------
 
 
 def regen_fade(speed_rad_s: float, params: McuParams) -> float:
@@ -159,101 +336,172 @@ def zero_torque_deadline_s(params: McuParams, e2e: E2EParams | None = None) -> f
     return params.cycle_s * (seen_cycles + ramp_cycles)
 
 
+def signal_out_of_range(u: Any, k: int) -> bool:
+    """Whether checked request signal ``k`` (`RANGE_AT`) of the inputs row ``u`` is missing
+    (NaN), not finite, outside its DBC range or, integer-coded, not an integer."""
+    v = u[RANGE_AT[k]]
+    return (
+        not math.isfinite(v)
+        or not RANGE_MIN[k] <= v <= RANGE_MAX[k]
+        or (RANGE_ENUM[k] and v != math.floor(v))
+    )
+
+
 def request_out_of_range(request: Mapping[str, float]) -> list[str]:
     """Signals of a decoded request outside the DBC range or value table (empty if fine)."""
-    spec = matrix().frame(REQUEST_FRAME)
-    bad = []
-    for name, sig in spec.signals.items():
-        if name in ("CRC", "AliveCounter"):
-            continue
-        v = request.get(name)
-        if (
-            v is None
-            or not math.isfinite(v)
-            or not sig.minimum <= v <= sig.maximum
-            or (name in _ENUM_SIGNALS and v != round(v))
-        ):
-            bad.append(name)
-    return bad
+    u = [0.0] * INPUT_SIZE
+    put_frame(u, U_REQUEST_NONE, REQUEST_AT, request, E2EStatus.OK)
+    return [name for k, name in enumerate(_CHECKED) if signal_out_of_range(u, k)]
 
 
-def _bms_limits(inputs: McuInputs) -> tuple[float, float] | None:
-    """(charge W, discharge W) from a valid, fault-free BMS frame, else None."""
-    bms = inputs.bms
-    if inputs.bms_status is not E2EStatus.OK or bms is None or bms.get("BmsFault", 1.0) != 0.0:
-        return None
-    charge = bms.get("MaxChargePower", math.nan) * 1e3
-    discharge = bms.get("MaxDischargePower", math.nan) * 1e3
+def bms_limits(u: Any) -> tuple[bool, float, float]:
+    """(usable, charge W, discharge W) of the inputs row ``u``'s BMS frame: usable when valid,
+    fault-free and with finite, non-negative limits."""
+    if u[U_BMS_STATUS] != E2E_OK or u[U_BMS_NONE] != 0.0 or u[U_BMS_FAULT] != 0.0:
+        return False, 0.0, 0.0
+    charge = u[U_MAX_CHARGE_POWER] * 1e3
+    discharge = u[U_MAX_DISCHARGE_POWER] * 1e3
     if not (math.isfinite(charge) and math.isfinite(discharge)) or charge < 0 or discharge < 0:
-        return None
-    return charge, discharge
+        return False, 0.0, 0.0
+    return True, charge, discharge
 
 
-def _status_signal(name: str, value: float, floor: bool = False) -> float:
-    """A value clipped into its MCU_Status signal range (SignalSpec.saturate)."""
-    return matrix().frame(STATUS_FRAME).signals[name].saturate(value, floor)
+def saturate(value: float, sat: tuple[float, float, float], floor: bool) -> float:
+    """``value`` clipped into a status signal's range ``sat`` (`SignalSpec.saturate`: ``floor``
+    first rounds it down to the signal's resolution)."""
+    lo, hi, scale = sat
+    if floor:
+        value = math.floor(value / scale + 1e-9) * scale
+    return min(max(value, lo), hi)
 
 
-def step(state: McuState, inputs: McuInputs, params: McuParams) -> tuple[McuState, McuOutputs]:
-    """One MCU cycle: check the request, limit it, slew it, report status."""
-    speed = float(inputs.motor_speed_rad_s)
-    measured = float(inputs.motor_torque_nm)
+# --- the kernel: one MCU cycle on the rows ----------------------------------------------------
+
+
+def mcu_cycle(x: Any, u: Any, pk: Any, y: Any, out: Any) -> int:
+    """One MCU cycle: state row ``x`` (`McuState`) and inputs row ``u`` (`McuInputRow`) to the
+    new state row ``y`` and the outputs row ``out`` (`McuOutputRow`); ``pk`` holds the
+    parameters' view at 0. Check the request, limit it, slew it, report status."""
+    p = pk[0]
+    for i in range(STATE_SIZE):
+        y[i] = x[i]
+    speed, measured = u[U_MOTOR_SPEED], u[U_MOTOR_TORQUE]
     if not (math.isfinite(speed) and math.isfinite(measured)):
-        raise ValueError(f"mcu: non-finite motor feedback (speed {speed}, torque {measured})")
+        raise ValueError("mcu: non-finite motor feedback")
 
     faults = 0
-    limits = _bms_limits(inputs)
-    if limits is None:
-        faults |= FAULT_BMS
-        drive_lim = regen_lim = 0.0
+    usable, charge, discharge = bms_limits(u)
+    drive_lim = regen_lim = 0.0
+    if usable:
+        drive_lim, regen_lim = torque_limits(speed, charge, discharge, p)
     else:
-        drive_lim, regen_lim = torque_limits(speed, limits[0], limits[1], params)
+        faults |= FAULT_BMS
 
-    rejected = state.rejected_requests
-    counter = state.last_request_counter
-    target = None  # None: no usable request this cycle
-    status = inputs.request_status
-    req = inputs.request
-    if status in (E2EStatus.TIMEOUT, E2EStatus.NO_DATA) or (status.valid and req is None):
+    rejected = x[MS_REJECTED]
+    counter = x[MS_COUNTER]  # NaN: no request seen yet
+    target, has_target = 0.0, False  # no usable request this cycle unless set
+    status = u[U_REQUEST_STATUS]
+    valid = False
+    for code in E2E_VALID:
+        valid = valid or status == code
+    if status in (E2E_TIMEOUT, E2E_NO_DATA) or (valid and u[U_REQUEST_NONE] != 0.0):
         faults |= FAULT_REQUEST_TIMEOUT
-    elif not status.valid:
+    elif not valid:
         faults |= FAULT_REQUEST_E2E
     else:
-        fresh_counter = int(req.get("AliveCounter", -1))
-        fresh = fresh_counter != state.last_request_counter
+        c = u[U_ALIVE_COUNTER]
+        fresh_counter = float(int(c)) if c == c else -1.0
+        fresh = fresh_counter != x[MS_COUNTER]
         counter = fresh_counter
-        if request_out_of_range(req):
+        bad = False
+        for k in range(len(RANGE_AT)):
+            bad = bad or signal_out_of_range(u, k)
+        if bad:
             faults |= FAULT_REQUEST_RANGE
-            rejected += int(fresh)
-        elif int(req["RequestMode"]) == 0:
-            target = 0.0
+            if fresh:
+                rejected += 1.0
+        elif int(u[U_REQUEST_MODE]) == 0:
+            has_target = True
         else:
-            target = float(req["TorqueRequest"])
+            target, has_target = u[U_TORQUE_REQUEST], True
 
-    prev = state.torque_cmd_nm
-    if target is None:
-        step_nm = params.fault_ramp_nm_per_s * params.cycle_s
+    prev = x[MS_TORQUE]
+    if not has_target:
+        step_nm = p.fault_ramp_nm_per_s * p.cycle_s
         cmd = math.copysign(max(abs(prev) - step_nm, 0.0), prev)
     else:
         target = min(max(target, -regen_lim), drive_lim)
-        step_nm = params.torque_rate_nm_per_s * params.cycle_s
+        step_nm = p.torque_rate_nm_per_s * p.cycle_s
         cmd = min(max(target, prev - step_nm), prev + step_nm)
     # The envelope can shrink faster than any ramp (BMS limit drop, speed): it always wins.
     cmd = min(max(cmd, -regen_lim), drive_lim)
-    cmd = 0.0 if cmd == 0.0 else cmd  # no negative zero on the wire
+    if cmd == 0.0:
+        cmd = 0.0  # no negative zero on the wire
 
-    status_sig = {
-        "FaultFlags": float(faults),
-        "ActualTorque": float(round(_status_signal("ActualTorque", measured))),
-        "MotorSpeed": float(round(_status_signal("MotorSpeed", speed * _RPM_PER_RAD_S))),
-        "AvailRegenTorque": _status_signal("AvailRegenTorque", regen_lim, floor=True),
-        "AvailDriveTorque": _status_signal("AvailDriveTorque", drive_lim, floor=True),
-    }
-    new_state = McuState(
-        torque_cmd_nm=cmd,
-        last_request_counter=counter,
-        rejected_requests=rejected,
-        invalid_cycles=state.invalid_cycles + int(target is None),
-        cycles=state.cycles + 1,
+    out[O_TORQUE] = cmd
+    out[O_FAULT_FLAGS_SIGNAL] = float(faults)
+    out[O_ACTUAL_TORQUE] = float(round(saturate(measured, SAT_ACTUAL_TORQUE, False)))
+    out[O_MOTOR_SPEED] = float(round(saturate(speed * _RPM_PER_RAD_S, SAT_MOTOR_SPEED, False)))
+    out[O_AVAIL_REGEN] = saturate(regen_lim, SAT_AVAIL_REGEN, True)
+    out[O_AVAIL_DRIVE] = saturate(drive_lim, SAT_AVAIL_DRIVE, True)
+    out[O_FAULT_FLAGS] = float(faults)
+    out[O_DRIVE_LIMIT] = drive_lim
+    out[O_REGEN_LIMIT] = regen_lim
+    out[O_REQUEST_VALID] = 1.0 if has_target else 0.0
+    y[MS_TORQUE] = cmd
+    y[MS_COUNTER] = counter
+    y[MS_REJECTED] = rejected
+    y[MS_INVALID] = x[MS_INVALID] + (0.0 if has_target else 1.0)
+    y[MS_CYCLES] = x[MS_CYCLES] + 1.0
+    return 0
+
+
+def step(state: McuState, inputs: McuInputs, params: McuParams) -> tuple[McuState, McuOutputs]:
+    """One MCU cycle on the records (`mcu_cycle` on their rows, interpreted)."""
+    u = [0.0] * INPUT_SIZE
+    put_inputs(
+        u,
+        inputs.request,
+        inputs.request_status,
+        inputs.bms,
+        inputs.bms_status,
+        inputs.motor_speed_rad_s,
+        inputs.motor_torque_nm,
     )
-    return new_state, McuOutputs(cmd, status_sig, faults, drive_lim, regen_lim, target is not None)
+    y, out = [0.0] * STATE_SIZE, [0.0] * OUTPUT_SIZE
+    mcu_cycle(rows.to_row(state), u, params_view(params, False), y, out)
+    return rows.from_row(McuState, y), outputs_of(out)
+
+
+#: the DBC the kernel's constants come from, hashed into its cache key with the sources
+_DBC = types.ModuleType("ebus_msgs_py.ebus_dbc")
+_DBC.__file__ = _can.dbc_path()
+
+KERNEL = kernels.Kernel(
+    mcu_cycle,
+    (sys.modules[__name__],),
+    "the MCU's step",
+    compile_s=10.0,  # measured: docs/SPEED.md
+    hashed=(rows, _params_module, _can, _e2e, _DBC),
+)
+
+
+def prepare(p: McuParams | None = None) -> None:
+    """Load the compiled step now if kernels run compiled and it is not loaded yet, so that an
+    MCU's first cycle does not wait for it; ``p``: the MCU's parameters (None: the shipped)."""
+    if kernels.available() and not KERNEL.loaded():
+        warm(p)
+
+
+def warm(p: McuParams | None = None) -> float:
+    """Compile the step, or load it from numba's cache, now (scripts/test.sh runs this), with
+    parameters ``p`` (None: the shipped ones); returns the seconds it took."""
+    from ebus_mcu.params import default_params_path, load_mcu_params
+
+    t0 = time.perf_counter()
+    p = load_mcu_params(default_params_path()) if p is None else p
+    u = np.zeros(INPUT_SIZE)
+    put_inputs(u, None, E2EStatus.NO_DATA, None, E2EStatus.NO_DATA, 0.0, 0.0)
+    x = np.array(rows.to_row(initial_state(p)))
+    KERNEL.call(x, u, params_view(p, True), np.empty(STATE_SIZE), np.empty(OUTPUT_SIZE))
+    return time.perf_counter() - t0

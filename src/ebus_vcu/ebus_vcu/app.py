@@ -8,8 +8,27 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from ebus_msgs_py import kernels, rows
+from ebus_msgs_py.rows import params_view
+from ebus_vcu import vcu
 from ebus_vcu.params import VcuParams
-from ebus_vcu.vcu import BRAKE_DEMAND_FRAME, REGEN_FRAME, VcuInputs, VcuOutputs, initial_state, step
+from ebus_vcu.vcu import (
+    BRAKE_AT,
+    BRAKE_DEMAND_FRAME,
+    INPUT_SIZE,
+    OUTPUT_SIZE,
+    REGEN_AT,
+    REGEN_FRAME,
+    STATE_SIZE,
+    VS_REJECTED,
+    VcuOutputs,
+    VcuState,
+    initial_state,
+    outputs_of,
+    put_inputs,
+)
 
 
 @dataclass(frozen=True)
@@ -30,21 +49,56 @@ DEENERGISED = VcuIoOutputs()
 
 
 class VcuApp:
-    """Holds the VCU state between cycles."""
+    """Holds the VCU state between cycles, as its row (`VcuState`'s; ``state`` gives the
+    record). The step runs compiled (numpy rows) when ``ebus_msgs_py.kernels.available()`` as
+    the app is built, else interpreted (lists), with the same results."""
 
     def __init__(self, params: VcuParams) -> None:
         self.params = params
-        self.state = initial_state(params)
-        self.last: VcuOutputs | None = None
+        self.compiled = kernels.available()
+        vcu.prepare(params)  # the compiled step loaded before the first cycle
+        self._pk = params_view(params, self.compiled)
+        x = rows.to_row(initial_state(params))
+        if self.compiled:
+            self._x, self._y = np.array(x), np.empty(STATE_SIZE)
+            self._u, self._out = np.zeros(INPUT_SIZE), np.empty(OUTPUT_SIZE)
+        else:
+            self._x, self._y = x, [0.0] * STATE_SIZE
+            self._u, self._out = [0.0] * INPUT_SIZE, [0.0] * OUTPUT_SIZE
+        self._last: list[float] | None = None  # the outputs row of the last cycle
+
+    @property
+    def state(self) -> VcuState:
+        """The VCU's state after the last cycle (a record built from its row)."""
+        return rows.from_row(VcuState, self._x)
+
+    @property
+    def last(self) -> VcuOutputs | None:
+        """The outputs of the last cycle (None before the first)."""
+        return None if self._last is None else outputs_of(self._last)
 
     def cycle(
         self, n: int, t_ns: int, inputs: VcuIoInputs, rx: Any
     ) -> tuple[VcuIoOutputs, dict[str, dict[str, float]]]:
         """Cycle ``n`` at ``t_ns``; ``rx`` is the VCU's CanReceiver, fed and polled."""
-        self.state, out = step(self.state, VcuInputs.from_rx(inputs.pedal, rx), self.params)
-        self.last = out
-        frames = {BRAKE_DEMAND_FRAME: out.brake_demand, REGEN_FRAME: out.regen_allowance}
+        bms, bcu, mcu = rx["BMS_Status"], rx["BCU_Status"], rx["MCU_Status"]
+        u = self._u
+        put_inputs(
+            u, inputs.pedal, bms.values, bms.status, bcu.values, bcu.status, mcu.values, mcu.status
+        )
+        if self.compiled:
+            vcu.KERNEL.call(self._x, u, self._pk, self._y, self._out)
+            o = self._out.tolist()
+        else:
+            vcu.vcu_cycle(self._x, u, self._pk, self._y, self._out)
+            o = list(self._out)
+        self._x, self._y = self._y, self._x
+        self._last = o
+        frames = {
+            BRAKE_DEMAND_FRAME: {name: o[i] for name, i in BRAKE_AT},
+            REGEN_FRAME: {name: o[i] for name, i in REGEN_AT},
+        }
         return DEENERGISED, frames
 
     def counters(self) -> dict[str, float]:
-        return {"rejected_pedal": self.state.rejected_pedal}
+        return {"rejected_pedal": int(self._x[VS_REJECTED])}
