@@ -35,15 +35,20 @@ if ! command -v chromium >/dev/null; then
   fi
 fi
 
-# The compiled kernels (the plant's cycle, ebus_plant.compiled; the BCU's estimate stage):
+# The compiled kernels (the plant's cycle, ebus_plant.compiled; the BCU's estimate stage; the
+# MCU's and the VCU's steps):
 # compiled once here (about 20 s each in a fresh checkout, then loaded from numba's cache in
 # about a second) rather than by each worker.
 .venv/bin/python -c "
 from ebus_bcu.stages import estimate
+from ebus_mcu import mcu
 from ebus_plant import compiled
-if compiled.available():  # one interpreter for both (each start imports numba: about a second)
+from ebus_vcu import vcu
+if compiled.available():  # one interpreter for all (each start imports numba: about a second)
     print(f'test: the compiled plant cycle ready in {compiled.warm():.1f} s')
     print(f'test: the compiled estimate stage ready in {estimate.warm():.1f} s')
+    print(f'test: the compiled MCU step ready in {mcu.warm():.1f} s')
+    print(f'test: the compiled VCU step ready in {vcu.warm():.1f} s')
 "
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .

@@ -128,14 +128,19 @@ def _run(task: dict[str, Any]) -> tuple[dict[str, Any], float]:
 def warm_worker() -> str:
     """What every point needs once per worker process, done before the first point (the sweep
     counts it as start-up): the engines' imports, the code version and the compiled kernels
-    (the plant's cycle, the BCU's estimate stage: compiled, or loaded from numba's cache)."""
+    (the plant's cycle, the BCU's estimate stage, the MCU's and the VCU's steps: compiled, or
+    loaded from numba's cache)."""
     from ebus_bcu.stages import estimate
+    from ebus_mcu import mcu
     from ebus_plant import compiled
     from ebus_sim.engines import batch  # noqa: F401 (the import is the work)
+    from ebus_vcu import vcu
 
     if compiled.available():
         compiled.warm()
         estimate.prepare()
+        mcu.prepare()
+        vcu.prepare()
     return code_version()
 
 
