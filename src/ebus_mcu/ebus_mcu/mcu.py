@@ -481,7 +481,9 @@ KERNEL = kernels.Kernel(
     mcu_cycle,
     (sys.modules[__name__],),
     "the MCU's step",
-    compile_s=10.0,  # measured: docs/SPEED.md
+    # measured on the 2-core machine: compiling 1.7-1.8 s; loading from the cache 0.01 s after
+    # another kernel (the plant's), 0.35 s as a process's first
+    compile_s=2.0,
     hashed=(rows, _params_module, _can, _e2e, _DBC),
 )
 

@@ -406,7 +406,9 @@ KERNEL = kernels.Kernel(
     vcu_cycle,
     (sys.modules[__name__],),
     "the VCU's step",
-    compile_s=10.0,  # measured: docs/SPEED.md
+    # measured on the 2-core machine: compiling 1.0-1.4 s; loading from the cache 0.01 s after
+    # another kernel (the plant's), 0.35 s as a process's first
+    compile_s=1.5,
     hashed=(rows, _params_module, _can, _e2e, _DBC),
 )
 
