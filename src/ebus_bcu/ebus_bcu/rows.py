@@ -27,16 +27,19 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
 import inspect
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ebus_bcu import records as R
-from ebus_bcu.params import BcuParams
 from ebus_bcu.strategy_names import STRATEGIES
+
+if TYPE_CHECKING:
+    from ebus_bcu.params import BcuParams
 
 NONE = math.nan  # a None wheel of a Command
 #: slots of a command history (`ValveState.sent`, `WarningState.sent`): at least the commands
@@ -207,9 +210,7 @@ def from_row(cls: type, row: Sequence[float], at: int = 0) -> Any:
                 None if row[i + k] != row[i + k] else _scalar(row[i + k], f.elem) for k in range(_N)
             )
         elif f.kind == "maybe_four":
-            values[f.name] = (
-                tuple(float(row[i + 1 + k]) for k in range(_N)) if row[i] else None
-            )
+            values[f.name] = tuple(float(row[i + 1 + k]) for k in range(_N)) if row[i] else None
         elif f.kind == "history":
             values[f.name] = _history(row, i)
         elif f.kind == "histories":
@@ -245,6 +246,24 @@ U_AVAIL_DRIVE = INPUTS.at("mcu_avail_drive_nm")
 U_FAULT_FLAGS = INPUTS.at("mcu_fault_flags")
 U_MCU_VALID = INPUTS.at("mcu_valid")
 INPUT_SIZE = INPUTS.size
+
+ESTIMATE = layout(R.Estimate)  # the estimate stage's output (stages/estimate.py writes it)
+E_V_REF = ESTIMATE.at("v_ref_mps")
+E_AX = ESTIMATE.at("accel_x_mps2")
+E_MASS = ESTIMATE.at("mass_kg")
+E_EXCLUDED = ESTIMATE.at("excluded")
+E_AXLE_DEAD = ESTIMATE.at("axle_dead")
+E_SLIP = ESTIMATE.at("slip")
+E_WHEEL_ACCEL = ESTIMATE.at("wheel_accel_mps2")
+E_T_STEADY = ESTIMATE.at("t_steady_nm")
+E_T_DYNA = ESTIMATE.at("t_dyna_nm")
+E_DEMAND = ESTIMATE.at("demand_nm")
+E_PNEUMATIC = ESTIMATE.at("pneumatic_nm")
+E_SUPPLY = ESTIMATE.at("foot_valve_pressure_pa")
+E_BRAKING = ESTIMATE.at("braking")
+E_ABS_ALLOWED = ESTIMATE.at("abs_allowed")
+E_EXCLUDED_S = ESTIMATE.at("excluded_s")
+ESTIMATE_SIZE = ESTIMATE.size
 
 SUPERVISION = layout(R.Supervision)
 SUP_FAULT_MCU = SUPERVISION.at("fault_mcu")
@@ -350,9 +369,14 @@ def _type_name(t: Any) -> str:
     return t if isinstance(t, str) else getattr(t, "__name__", str(t))
 
 
-def _view_fields() -> list[tuple[str, Any]]:
+@functools.cache
+def _view_fields() -> tuple[tuple[str, Any], ...]:
     """(name, numpy type) of every `BcuParams` field and property the view holds: those of the
-    kinds in `_VIEW_TYPES` (a string, such as ``strategy``, is no kernel's)."""
+    kinds in `_VIEW_TYPES` (a string, such as ``strategy``, is no kernel's). Built on first use:
+    importing this module does not import the parameter loader (the strategy registry imports
+    it, and must not: tests/unit/test_bcu_strategy_registry.py)."""
+    from ebus_bcu.params import BcuParams
+
     out = []
     for f in dataclasses.fields(BcuParams):
         t = _type_name(f.type)
@@ -362,25 +386,30 @@ def _view_fields() -> list[tuple[str, Any]]:
         t = _type_name(prop.fget.__annotations__.get("return", ""))
         if t in _VIEW_TYPES:
             out.append((name, _VIEW_TYPES[t]))
-    return out
+    return tuple(out)
 
 
-VIEW_FIELDS = _view_fields()
-BcuParamsView = collections.namedtuple("BcuParamsView", [n for n, _ in VIEW_FIELDS])
-VIEW_DTYPE = np.dtype(VIEW_FIELDS)
+@functools.cache
+def _view_types() -> tuple[Any, Any]:
+    """(the interpreted view's NamedTuple class, the compiled view's numpy dtype)."""
+    fields = _view_fields()
+    return collections.namedtuple("BcuParamsView", [n for n, _ in fields]), np.dtype(list(fields))
+
+
 _VIEWS: tuple[Any, Any, Any] = (None, None, None)  # (params, interpreted view, compiled view)
 
 
 def params_view(p: BcuParams, compiled: bool) -> Any:
     """The kernel's ``pk`` for parameters ``p``: a one-element record array (compiled) or a
-    one-element tuple of a `BcuParamsView` (interpreted), the same fields and values; built once
+    one-element tuple of a ``BcuParamsView`` (interpreted), the same fields and values; built once
     per parameter set."""
     views = _VIEWS
     if views[0] is not p:
-        values = [getattr(p, n) for n, _ in VIEW_FIELDS]
-        rec = np.zeros(1, dtype=VIEW_DTYPE)
+        view_cls, dtype = _view_types()
+        values = [getattr(p, n) for n, _ in _view_fields()]
+        rec = np.zeros(1, dtype=dtype)
         rec[0] = tuple(values)
-        views = (p, (BcuParamsView(*values),), rec)
+        views = (p, (view_cls(*values),), rec)
         _set_views(views)
     return views[2] if compiled else views[1]
 

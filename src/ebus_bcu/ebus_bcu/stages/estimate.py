@@ -62,6 +62,22 @@ from ebus_bcu.laws.phase_plane import dyna_torque_nm, effective_rate_1_s, steady
 from ebus_bcu.params import BcuParams
 from ebus_bcu.records import N_WHEELS, REAR, Estimate, EstimatorState
 from ebus_bcu.rows import (
+    E_ABS_ALLOWED,
+    E_AX,
+    E_AXLE_DEAD,
+    E_BRAKING,
+    E_DEMAND,
+    E_EXCLUDED,
+    E_EXCLUDED_S,
+    E_MASS,
+    E_PNEUMATIC,
+    E_SLIP,
+    E_SUPPLY,
+    E_T_DYNA,
+    E_T_STEADY,
+    E_V_REF,
+    E_WHEEL_ACCEL,
+    ESTIMATE_SIZE,
     U_AX,
     U_CHAMBER,
     U_MCU_VALID,
@@ -96,23 +112,7 @@ S_ACCEL = _STATE.at("wheel_accel_mps2")
 S_SENSORS = _STATE.at("sensors")
 S_T = _STATE.at("t_s")
 
-_ESTIMATE = rows.layout(Estimate)
-ESTIMATE_SIZE = _ESTIMATE.size
-E_V_REF = _ESTIMATE.at("v_ref_mps")
-E_AX = _ESTIMATE.at("accel_x_mps2")
-E_MASS = _ESTIMATE.at("mass_kg")
-E_EXCLUDED = _ESTIMATE.at("excluded")
-E_AXLE_DEAD = _ESTIMATE.at("axle_dead")
-E_SLIP = _ESTIMATE.at("slip")
-E_WHEEL_ACCEL = _ESTIMATE.at("wheel_accel_mps2")
-E_T_STEADY = _ESTIMATE.at("t_steady_nm")
-E_T_DYNA = _ESTIMATE.at("t_dyna_nm")
-E_DEMAND = _ESTIMATE.at("demand_nm")
-E_PNEUMATIC = _ESTIMATE.at("pneumatic_nm")
-E_SUPPLY = _ESTIMATE.at("foot_valve_pressure_pa")
-E_BRAKING = _ESTIMATE.at("braking")
-E_ABS_ALLOWED = _ESTIMATE.at("abs_allowed")
-E_EXCLUDED_S = _ESTIMATE.at("excluded_s")
+# the Estimate row's offsets E_* and its size ESTIMATE_SIZE: rows.py's (imported above)
 
 
 # --- the stage's API: the records to the rows, the kernel, the rows to the records ----------
