@@ -246,8 +246,15 @@ BCU = "ebus_bcu"
 BCU_STEP_USERS = {"ebus_bcu.app", "ebus_bcu.design_model"}
 #: what may be imported from ebus_bcu.bcu anywhere (its records live in ebus_bcu.records)
 BCU_STEP_NAMES = {"step", "initial_state", "frame_signals"}
-#: what the laws may import of ebus_bcu besides the laws themselves
-LAW_MAY_IMPORT = {"ebus_bcu", "ebus_bcu.records", "ebus_bcu.params", "ebus_bcu.strategy_names"}
+#: what the laws may import of ebus_bcu besides the laws themselves (rows: the records' row
+#: layouts, which import only records and strategy_names, and params when a view is built)
+LAW_MAY_IMPORT = {
+    "ebus_bcu",
+    "ebus_bcu.records",
+    "ebus_bcu.params",
+    "ebus_bcu.rows",
+    "ebus_bcu.strategy_names",
+}
 
 
 def _in(module: str, prefix: str) -> bool:
