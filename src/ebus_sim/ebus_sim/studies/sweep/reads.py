@@ -5,8 +5,10 @@ A strategy's reads are the `BcuParams` fields its ``command`` method reads, dire
 the functions it calls (followed by name into the ``ebus_bcu`` package, ``self.`` methods on the
 strategy's own class, and `BcuParams` properties such as ``lambda_star``). A read is
 ``NAME.field`` where ``NAME`` is an argument annotated ``BcuParams`` (``p: BcuParams``, as every
-strategy function has it) or ``self`` inside a `BcuParams` property. Nothing is listed by hand:
-the answer is the code's, so it cannot drift from it. tests/unit/test_sweep_reads.py checks it against
+strategy function has it) or ``self`` inside a `BcuParams` property; an `Estimate` field is read
+as ``est.field`` (``est`` annotated `Estimate`) or, in row code, by its offset's name
+(``est[E_SLIP + i]``, ebus_bcu.rows). Nothing is listed by hand: the answer is the code's, so it
+cannot drift from it. tests/unit/test_sweep_reads.py checks it against
 the reads recorded while the BCU runs (none escapes it) and against the runs themselves (the
 parameters a strategy is said to ignore change nothing of its stop).
 
@@ -31,6 +33,7 @@ from typing import Any
 PACKAGE = "ebus_bcu"
 PARAMS_CLASS = "BcuParams"
 ESTIMATE_CLASS = "Estimate"
+ESTIMATE_OFFSET_PREFIX = "E_"  # an `Estimate` row's offsets (ebus_bcu.rows.E_*)
 #: the estimate stage's kernel body, and the call in it that writes the `Estimate` row by field
 ESTIMATE_BODY = "_estimate"
 ESTIMATE_WRITER = "put_estimate"
@@ -82,6 +85,20 @@ def _tree(func: Any) -> ast.AST:
     return ast.parse(textwrap.dedent(inspect.getsource(func)))
 
 
+@cache
+def _estimate_offsets() -> dict[str, tuple[int, str]]:
+    """``E_*`` name -> (its offset, the `Estimate` field there): the names by which row code reads
+    an `Estimate` row (ebus_bcu.rows)."""
+    from ebus_bcu import rows
+
+    at = {f.at: f.name for f in rows.ESTIMATE.fields}
+    return {
+        n: (v, at[v])
+        for n, v in vars(rows).items()
+        if n.startswith(ESTIMATE_OFFSET_PREFIX) and isinstance(v, int) and v in at
+    }
+
+
 class _Reader:
     """Walks functions from a start and collects the `BcuParams` fields they read and the
     `Estimate` fields (see the module docstring); ``skip``: functions not to enter."""
@@ -101,11 +118,14 @@ class _Reader:
         est_names = _arg_names(tree, ESTIMATE_CLASS)
         glb = func.__globals__
         props = _properties()
+        offsets = _estimate_offsets()
         for node in ast.walk(tree):
             if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Load):
                 target = glb.get(node.id)
                 if _ours(target):
                     self.function(target)
+                elif node.id in offsets and target == offsets[node.id][0]:
+                    self.est_fields.add(offsets[node.id][1])  # row code: est[E_SLIP + i]
             elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
                 base = node.value.id
                 if base in names:
