@@ -11,57 +11,81 @@ outside ABS the driver's demand.
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+from ebus_bcu import rows
 from ebus_bcu.laws.common import decel_entry_slip, lowpass
+from ebus_bcu.records import ControlMemory
+from ebus_bcu.rows import (
+    CM_ABS_ACTIVE,
+    CM_ABS_EXIT,
+    CM_DYNA_BIAS,
+    CM_T_STEADY_FILT,
+    E_ABS_ALLOWED,
+    E_AX,
+    E_AXLE_DEAD,
+    E_DEMAND,
+    E_SLIP,
+    E_T_DYNA,
+    E_T_STEADY,
+    E_V_REF,
+    E_WHEEL_ACCEL,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
 
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import ControlMemory, Estimate
+    from ebus_bcu.records import Estimate
 
 
 def phase_plane_wheels(
     wheels: Iterable[int], est: Estimate, memory: ControlMemory, adapt_bias: bool, p: BcuParams
 ) -> ControlMemory:
-    """Entry/exit and steady filter of each of ``wheels``; ``adapt_bias`` moves the low-passed
-    T_dyna into the steady target (time constant ``bias_adapt_tau_s``, proposed_plus)."""
-    dt = p.cycle_s
-    active, exit_s = list(memory.abs_active), list(memory.abs_exit_s)
-    tsf, bias = list(memory.t_steady_filt_nm), list(memory.dyna_bias_nm)
-    slip, acc, ax = est.slip, est.wheel_accel_mps2, est.accel_x_mps2
-    t_st, t_dy, demand = est.t_steady_nm, est.t_dyna_nm, est.demand_nm
-    decel_slip = decel_entry_slip(est.v_ref_mps, p)
+    """`phase_plane_wheel` on each of ``wheels``, on the records: the new memory."""
+    y, e = rows.to_row(memory), rows.to_row(est)
     for i in wheels:
-        entry = slip[i] > p.abs_entry_slip or (
-            acc[i] < ax - p.abs_entry_decel_margin_mps2 and slip[i] > decel_slip
-        )
-        if not est.abs_allowed or est.axle_dead[i]:
-            active[i], exit_s[i] = False, 0.0
-        elif not active[i] and entry:
-            active[i], exit_s[i] = True, 0.0
-            tsf[i] = min(t_st[i], demand[i])
-            bias[i] = 0.0
-        elif active[i]:
-            below = demand[i] < tsf[i] + bias[i]
-            exit_s[i] = exit_s[i] + dt if below else 0.0
-            if exit_s[i] >= p.abs_exit_s:
-                active[i], exit_s[i] = False, 0.0
-        if active[i]:
-            tsf[i] = lowpass(tsf[i], t_st[i], p.steady_torque_tau_s, dt)
-            if adapt_bias and not bias_saturated(tsf[i] + bias[i] + t_dy[i], t_dy[i], demand[i]):
-                bias[i] = lowpass(bias[i], bias[i] + t_dy[i], p.bias_adapt_tau_s, dt)
-        else:
-            tsf[i], bias[i] = t_st[i], 0.0
-    return replace(
-        memory,
-        abs_active=tuple(active),
-        abs_exit_s=tuple(exit_s),
-        t_steady_filt_nm=tuple(tsf),
-        dyna_bias_nm=tuple(bias),
+        phase_plane_wheel(i, y, 0, e, adapt_bias, p)
+    return rows.from_row(ControlMemory, y)
+
+
+def phase_plane_wheel(i: int, y: Any, at: int, est: Any, adapt_bias: bool, p: BcuParams) -> None:
+    """Entry/exit and steady filter of wheel i, on the `ControlMemory` row at offset ``at`` of
+    ``y`` (read and updated in place) and the `Estimate` row ``est``; ``adapt_bias`` moves the
+    low-passed T_dyna into the steady target (time constant ``bias_adapt_tau_s``,
+    proposed_plus)."""
+    dt = p.cycle_s
+    active = y[at + CM_ABS_ACTIVE + i] != 0.0
+    exit_s = y[at + CM_ABS_EXIT + i]
+    tsf = y[at + CM_T_STEADY_FILT + i]
+    bias = y[at + CM_DYNA_BIAS + i]
+    slip = est[E_SLIP + i]
+    t_st, t_dy, demand = est[E_T_STEADY + i], est[E_T_DYNA + i], est[E_DEMAND + i]
+    decel_slip = decel_entry_slip(est[E_V_REF], p)
+    entry = slip > p.abs_entry_slip or (
+        est[E_WHEEL_ACCEL + i] < est[E_AX] - p.abs_entry_decel_margin_mps2 and slip > decel_slip
     )
+    if est[E_ABS_ALLOWED] == 0.0 or est[E_AXLE_DEAD + i] != 0.0:
+        active, exit_s = False, 0.0
+    elif not active and entry:
+        active, exit_s = True, 0.0
+        tsf = min(t_st, demand)
+        bias = 0.0
+    elif active:
+        below = demand < tsf + bias
+        exit_s = exit_s + dt if below else 0.0
+        if exit_s >= p.abs_exit_s:
+            active, exit_s = False, 0.0
+    if active:
+        tsf = lowpass(tsf, t_st, p.steady_torque_tau_s, dt)
+        if adapt_bias and not bias_saturated(tsf + bias + t_dy, t_dy, demand):
+            bias = lowpass(bias, bias + t_dy, p.bias_adapt_tau_s, dt)
+    else:
+        tsf, bias = t_st, 0.0
+    y[at + CM_ABS_ACTIVE + i] = 1.0 if active else 0.0
+    y[at + CM_ABS_EXIT + i] = exit_s
+    y[at + CM_T_STEADY_FILT + i] = tsf
+    y[at + CM_DYNA_BIAS + i] = bias
 
 
 def bias_saturated(target_nm: float, t_dyna_nm: float, demand_nm: float) -> bool:
@@ -73,9 +97,10 @@ def bias_saturated(target_nm: float, t_dyna_nm: float, demand_nm: float) -> bool
     return (target_nm <= 0.0 and t_dyna_nm < 0.0) or (target_nm >= demand_nm and t_dyna_nm > 0.0)
 
 
-def phase_plane_target_nm(i: int, est: Estimate, memory: ControlMemory) -> float:
+def phase_plane_target_nm(i: int, y: Any, at: int, est: Any) -> float:
     """Pneumatic torque wanted on wheel i: T_steady filtered + bias + T_dyna in ABS, else the
-    driver's demand."""
-    if memory.abs_active[i]:
-        return memory.t_steady_filt_nm[i] + memory.dyna_bias_nm[i] + est.t_dyna_nm[i]
-    return est.demand_nm[i]
+    driver's demand (the `ControlMemory` row at offset ``at`` of ``y``, the `Estimate` row
+    ``est``)."""
+    if y[at + CM_ABS_ACTIVE + i] != 0.0:
+        return y[at + CM_T_STEADY_FILT + i] + y[at + CM_DYNA_BIAS + i] + est[E_T_DYNA + i]
+    return est[E_DEMAND + i]

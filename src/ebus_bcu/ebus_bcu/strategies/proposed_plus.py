@@ -28,52 +28,43 @@ longer leaves T_dyna negative on average; held while the target is outside the b
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from ebus_bcu.laws.common import clip, rear_wheel_torque_nm
-from ebus_bcu.records import REAR
-from ebus_bcu.strategies.base import mean_t_dyna_nm
-from ebus_bcu.strategies.proposed import Proposed
+from ebus_bcu import rows
+from ebus_bcu.strategies.base import command_on_rows
+from ebus_bcu.strategies.proposed import motor_share_row, phase_plane_strategy_row
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from ebus_bcu.params import BcuParams
-    from ebus_bcu.records import ControlMemory, Estimate, Supervision
+    from ebus_bcu.records import BcuInputs, Command, ControlMemory, Estimate, Supervision
 
 
-def rear_steady_nm(i: int, est: Estimate, memory: ControlMemory) -> float:
-    """The steady part of rear wheel i's target: T_steady filtered + learnt bias in ABS, else
-    the driver's demand (the wheel is not modulated)."""
-    if memory.abs_active[i]:
-        return memory.t_steady_filt_nm[i] + memory.dyna_bias_nm[i]
-    return est.demand_nm[i]
+class ProposedPlus:
+    name = "proposed_plus"
+
+    def command(
+        self,
+        est: Estimate,
+        sup: Supervision,
+        inputs: BcuInputs,
+        memory: ControlMemory,
+        p: BcuParams,
+    ) -> tuple[ControlMemory, Command]:
+        return command_on_rows(proposed_plus_row, est, sup, inputs, memory, p)
+
+
+def proposed_plus_row(y: Any, at: int, est: Any, sup: Any, u: Any, p: BcuParams, cmd: Any) -> None:
+    """One cycle of proposed_plus on the rows (strategies/base.py): proposed's row code with
+    the allocation (a) and the learnt bias (b) of the module docstring."""
+    phase_plane_strategy_row(y, at, est, sup, u, p, cmd, True)
 
 
 def motor_share_nm(
-    rear_abs: list[int], est: Estimate, sup: Supervision, memory: ControlMemory, p: BcuParams
+    rear_abs: Sequence[int], est: Estimate, sup: Supervision, memory: ControlMemory, p: BcuParams
 ) -> float:
-    """Per rear wheel motor torque (braking positive) of allocation (a), module docstring."""
-    capacity = max(rear_wheel_torque_nm(sup.shaft_min_nm, p), 0.0)
-    if est.excluded[REAR[0]] or est.excluded[REAR[1]]:
-        # a rear wheel without its sensor: no steady share, only the common dynamic part
-        # (never driving), so that the actuation stage can hold the unseen wheel below its
-        # partner with the valves (with the share, the unseen rear wheel locked on snow)
-        return clip(mean_t_dyna_nm(rear_abs, est), 0.0, capacity)
-    steady = min(rear_steady_nm(i, est, memory) for i in REAR)
-    share = clip(steady, 0.0, capacity)
-    release = min(mean_t_dyna_nm(rear_abs, est), 0.0)
-    return clip(share + release, 0.0, capacity)
-
-
-class ProposedPlus(Proposed):
-    name = "proposed_plus"
-    adapt_bias = True
-
-    def rear_motor_wheel_nm(
-        self,
-        rear_abs: list[int],
-        est: Estimate,
-        sup: Supervision,
-        memory: ControlMemory,
-        p: BcuParams,
-    ) -> float:
-        return motor_share_nm(rear_abs, est, sup, memory, p)
+    """Per rear wheel motor torque (braking positive) of allocation (a), module docstring
+    (`ebus_bcu.strategies.proposed.motor_share_row` on the records)."""
+    y = rows.to_row(memory)
+    return motor_share_row(tuple(rear_abs), y, 0, rows.to_row(est), rows.to_row(sup), p)
