@@ -24,8 +24,9 @@ a None wheel); `ebus_bcu.strategies.strategy_row` dispatches on the strategy's D
 unit's ``command`` runs its row function interpreted on the records (`command_on_rows`). ``p``
 is anything with `BcuParams`' attributes (the parameters, or a kernel's view of them).
 
-No runtime import of ``ebus_bcu.params`` here or in any strategy module (annotations only), so
-params.py can import the registry's names.
+No runtime import of ``ebus_bcu.params`` here or in any strategy module (annotations only; the
+rows' parameters' view imports it only when one is built), so params.py can import the
+registry's names.
 """
 
 from __future__ import annotations
@@ -81,7 +82,8 @@ def command_on_rows(
     p: BcuParams,
 ) -> tuple[ControlMemory, Command]:
     """A unit's ``command``: its row function ``row`` (module docstring) run interpreted on the
-    records' rows; the new memory and the command as records."""
+    records' rows; the new memory and the command as records. ``p`` is passed as it is (not a
+    view): what the row code reads of it is what it reads (tests/unit/test_sweep_reads.py)."""
     y = rows.to_row(memory)
     cmd = [NONE] * COMMAND_SIZE
     row(y, 0, rows.to_row(est), rows.to_row(sup), rows.to_row(inputs), p, cmd)
