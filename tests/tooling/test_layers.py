@@ -245,7 +245,7 @@ BCU = "ebus_bcu"
 #: the step's entry points, the only modules of ebus_bcu that import ebus_bcu.bcu
 BCU_STEP_USERS = {"ebus_bcu.app", "ebus_bcu.design_model"}
 #: what may be imported from ebus_bcu.bcu anywhere (its records live in ebus_bcu.records)
-BCU_STEP_NAMES = {"step", "initial_state", "frame_signals"}
+BCU_STEP_NAMES = {"step", "initial_state", "frame_signals", "frame_signals_row"}
 #: what the laws may import of ebus_bcu besides the laws themselves (rows: the records' row
 #: layouts, which import only records and strategy_names, and params when a view is built)
 LAW_MAY_IMPORT = {

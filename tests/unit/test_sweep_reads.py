@@ -14,6 +14,7 @@ import pytest
 
 from ebus_bcu import strategies
 from ebus_bcu.params import BcuParams, load_bcu_params
+from ebus_msgs_py import kernels
 from ebus_sim.config.scenario import load
 from ebus_sim.engines.batch import run_batch
 from ebus_sim.studies.sweep.reads import (
@@ -31,10 +32,10 @@ TARGET_ONLY = ("lambda_star", "parameters")
 
 
 class _ReadingParams:
-    """The BCU's parameters, noting every field read through it (properties read through it
-    too, so ``lambda_star`` notes ``slip_target``)."""
+    """The BCU's parameters (or the kernels' view of them), noting every field read through it
+    (a property is evaluated through it, so ``lambda_star`` notes ``slip_target``)."""
 
-    def __init__(self, real: BcuParams, reads: set[str]) -> None:
+    def __init__(self, real: Any, reads: set[str]) -> None:
         self._real, self._reads = real, reads
 
     def __getattr__(self, name: str) -> Any:
@@ -45,21 +46,24 @@ class _ReadingParams:
         return getattr(self._real, name)
 
 
-class _ReadingUnit:
-    """A strategy unit whose ``command`` sees `_ReadingParams`."""
+def _reading_row(row_function: Any, reads: set[str]) -> Any:
+    """A unit's row function that sees `_ReadingParams` (the step runs it interpreted)."""
 
-    def __init__(self, unit: Any, reads: set[str]) -> None:
-        self.unit, self.reads, self.name = unit, reads, unit.name
+    def reading(y, at, est, sup, u, p, cmd):
+        return row_function(y, at, est, sup, u, _ReadingParams(p, reads), cmd)
 
-    def command(self, est, sup, inputs, memory, p):
-        return self.unit.command(est, sup, inputs, memory, _ReadingParams(p, self.reads))
+    return reading
 
 
 def test_what_the_running_strategies_read_is_what_the_source_says(monkeypatch) -> None:
     derived = {s: strategy_reads(s) for s in strategies.STRATEGIES}  # before the units change
     recorded: dict[str, set[str]] = {s: set() for s in strategies.STRATEGIES}
-    for name, unit in list(strategies.REGISTRY.items()):
-        monkeypatch.setitem(strategies.REGISTRY, name, _ReadingUnit(unit, recorded[name]))
+    # the step dispatches on the strategy's code to each unit's row function (strategy_row),
+    # looked up by name when the kernel runs interpreted
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    for name in strategies.STRATEGIES:
+        row_function = getattr(strategies, f"{name}_row")
+        monkeypatch.setattr(strategies, f"{name}_row", _reading_row(row_function, recorded[name]))
     for scenario in SCENARIOS:
         sc, _ = load(scenario)
         for strategy in strategies.STRATEGIES:

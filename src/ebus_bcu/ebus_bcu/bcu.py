@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ebus_bcu import params as _params_module
-from ebus_bcu import pressure, records, rows, strategies
+from ebus_bcu import pressure, records, rows, strategies, strategy_names
 from ebus_bcu.laws import axle, common, estimation, phase_plane, phase_plane_abs, rule_based
 from ebus_bcu.laws.common import clip
 from ebus_bcu.params import BcuParams
@@ -127,7 +127,8 @@ from ebus_bcu.strategies import (
 )
 from ebus_bcu.strategies import base as _strategy_base
 from ebus_bcu.strategy_names import STRATEGIES
-from ebus_msgs_py import kernels
+from ebus_msgs_py import constants, kernels
+from ebus_msgs_py import rows as _msgs_rows
 
 NO_ABS_CODE = STRATEGIES.index("no_abs")  # its valves pass the driver's pressure: no self-check
 
@@ -268,7 +269,8 @@ KERNEL = kernels.Kernel(
     ),
     "the BCU's step",
     compile_s=60.0,  # measured: docs/SPEED.md
-    hashed=(records, rows, _params_module),
+    # the modules whose constants the compiled code freezes (offsets, codes, valve states)
+    hashed=(records, rows, _msgs_rows, strategy_names, constants, _params_module),
 )
 
 

@@ -207,11 +207,12 @@ def _field_reads() -> dict[str, frozenset[str]]:
 
 @cache
 def common_reads() -> frozenset[str]:
-    """What the BCU step reads for every strategy: the stages (the strategy units and the
-    estimate helpers of `_field_functions` left out)."""
-    from ebus_bcu import bcu
+    """What the BCU step reads for every strategy: the stages (the strategy units, behind the
+    step's dispatch on the strategy's code, and the estimate helpers of `_field_functions` left
+    out)."""
+    from ebus_bcu import bcu, strategies
 
-    r = _Reader(skip=_field_functions())
+    r = _Reader(skip=(*_field_functions(), strategies.strategy_row))
     r.function(bcu.step)
     return frozenset(r.reads)
 
