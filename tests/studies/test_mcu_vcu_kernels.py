@@ -16,7 +16,7 @@ import pytest
 from ebus_mcu import mcu
 from ebus_mcu.app import McuApp, McuIoInputs
 from ebus_mcu.params import default_params_path, load_mcu_params
-from ebus_msgs_py import can, e2e, kernels, rows
+from ebus_msgs_py import can, e2e, frame_rows, kernels, rows
 from ebus_msgs_py.canbus import CanReceiver
 from ebus_msgs_py.e2e import E2EStatus
 from ebus_sim.config.scenario import load
@@ -129,7 +129,7 @@ def test_the_runs_reach_branches(recorded) -> None:
     assert flags == mcu.FAULT_REQUEST_TIMEOUT | mcu.FAULT_BMS
     assert regen == {True, False}
     assert modes == {vcu.MODE_DRIVE, vcu.MODE_BRAKE, vcu.MODE_STANDSTILL}
-    codes = vcu.E2E_CODE
+    codes = frame_rows.E2E_CODE
     assert {codes[E2EStatus.TIMEOUT], codes[E2EStatus.BAD_CRC], codes[E2EStatus.OK]} <= mcu_seen
 
 
@@ -146,7 +146,7 @@ def _drawn_mcu(rng: random.Random, x: list, u: list) -> tuple[list, list]:
     """A recorded MCU row pair with drawn verdicts, values and state: every branch of the
     step (the request's faults and rejections, BMS faults and limits, any speed)."""
     x, u = list(x), list(u)
-    n_codes = len(mcu.E2E_CODE)
+    n_codes = len(frame_rows.E2E_CODE)
     x[mcu.MS_TORQUE] = rng.uniform(-4000.0, 4000.0)
     x[mcu.MS_COUNTER] = rng.choice([math.nan, float(rng.randrange(16))])
     u[mcu.U_REQUEST_STATUS] = float(rng.choice([0, 0, 0, rng.randrange(n_codes)]))
@@ -169,7 +169,7 @@ def _drawn_mcu(rng: random.Random, x: list, u: list) -> tuple[list, list]:
 def _drawn_vcu(rng: random.Random, x: list, u: list) -> tuple[list, list]:
     """A recorded VCU row pair with drawn pedal, verdicts and values."""
     x, u = list(x), list(u)
-    n_codes = len(vcu.E2E_CODE)
+    n_codes = len(frame_rows.E2E_CODE)
     x[vcu.VS_PEDAL] = rng.random()
     u[vcu.U_PEDAL] = _odd(rng, rng.random(), -0.2, 1.0)
     for none, status in (
@@ -278,7 +278,7 @@ def test_the_cache_key_covers_every_compiled_source(ecu) -> None:
     assert entry.py_func.__closure__[0].cell_contents == ecu.KERNEL.source_hash
     hashed = {m.__name__ for m in ecu.KERNEL.hashed_modules}
     sources = {f.__module__ for f in ecu.KERNEL.memo}
-    assert sources == {ecu.__name__}
+    assert sources == {ecu.__name__, "ebus_msgs_py.frame_rows"}
     assert sources <= hashed, sources - hashed
     # the constants: the DBC's ranges, the rows' layouts, the receiver verdicts' codes
     files = {m.__file__ for m in ecu.KERNEL.hashed_modules}

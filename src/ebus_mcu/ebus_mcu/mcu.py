@@ -43,9 +43,19 @@ from ebus_mcu import params as _params_module
 from ebus_mcu.params import McuParams
 from ebus_msgs_py import can as _can
 from ebus_msgs_py import e2e as _e2e
-from ebus_msgs_py import kernels, rows
+from ebus_msgs_py import frame_rows, kernels, rows
 from ebus_msgs_py.can import matrix
 from ebus_msgs_py.e2e import E2EParams, E2EStatus
+from ebus_msgs_py.frame_rows import (
+    E2E_NO_DATA,
+    E2E_OK,
+    E2E_TIMEOUT,
+    E2E_VALID,
+    frame_fields,
+    put_frame,
+    saturate,
+    signal_bounds,
+)
 from ebus_msgs_py.rows import params_view
 
 REQUEST_FRAME = "BCU_MotorTorqueRequest"
@@ -117,12 +127,6 @@ class McuOutputs:
 
 # --- the rows ---------------------------------------------------------------------------------
 
-#: a receiver verdict in a row: its index in E2EStatus; the codes a consumer may act on
-E2E_CODE = {s: float(i) for i, s in enumerate(E2EStatus)}
-E2E_VALID = tuple(E2E_CODE[s] for s in E2EStatus if s.valid)
-E2E_OK = E2E_CODE[E2EStatus.OK]
-E2E_TIMEOUT = E2E_CODE[E2EStatus.TIMEOUT]
-E2E_NO_DATA = E2E_CODE[E2EStatus.NO_DATA]
 
 #: the request's signals the step reads (all but the CRC); those of BMS_Status it reads
 REQUEST_SIGNALS = tuple(n for n in matrix().frame(REQUEST_FRAME).signals if n != "CRC")
@@ -137,20 +141,12 @@ STATUS_SIGNALS = (
 )
 
 
-def _frame_fields(prefix: str, signals: tuple[str, ...]) -> list[tuple[str, str]]:
-    """A received frame in a row: a flag for "no values", the verdict's code, then each signal
-    (NaN when the values lack it)."""
-    return [(f"{prefix}_none", "bool"), (f"{prefix}_status", "int")] + [
-        (f"{prefix}_{name}", "float") for name in signals
-    ]
-
-
 #: The inputs row: what `McuInputs` carries.
 McuInputRow = make_dataclass(
     "McuInputRow",
     [
-        *_frame_fields("request", REQUEST_SIGNALS),
-        *_frame_fields("bms", BMS_SIGNALS),
+        *frame_fields("request", REQUEST_SIGNALS),
+        *frame_fields("bms", BMS_SIGNALS),
         ("motor_speed_rad_s", "float"),
         ("motor_torque_nm", "float"),
     ],
@@ -215,28 +211,10 @@ RANGE_MAX = tuple(float(_REQUEST_SPEC[n].maximum) for n in _CHECKED)
 RANGE_ENUM = tuple(n in _ENUM_SIGNALS for n in _CHECKED)
 
 
-def _saturation(name: str) -> tuple[float, float, float]:
-    """(minimum, maximum, scale) of MCU_Status signal ``name`` (`SignalSpec.saturate`)."""
-    sig = matrix().frame(STATUS_FRAME).signals[name]
-    return float(sig.minimum), float(sig.maximum), float(sig.scale)
-
-
-SAT_ACTUAL_TORQUE = _saturation("ActualTorque")
-SAT_MOTOR_SPEED = _saturation("MotorSpeed")
-SAT_AVAIL_REGEN = _saturation("AvailRegenTorque")
-SAT_AVAIL_DRIVE = _saturation("AvailDriveTorque")
-
-
-def put_frame(
-    u: Any, at: int, slots: tuple[tuple[str, int], ...], values: Any, status: E2EStatus
-) -> None:
-    """A received frame's values (None: none yet) and verdict into the inputs row ``u``: the
-    flag at ``at``, the verdict's code after it, each signal at its offset in ``slots``."""
-    u[at] = 1.0 if values is None else 0.0
-    u[at + 1] = E2E_CODE[status]
-    get = (values or {}).get
-    for name, i in slots:
-        u[i] = float(get(name, math.nan))
+SAT_ACTUAL_TORQUE = signal_bounds(STATUS_FRAME, "ActualTorque")
+SAT_MOTOR_SPEED = signal_bounds(STATUS_FRAME, "MotorSpeed")
+SAT_AVAIL_REGEN = signal_bounds(STATUS_FRAME, "AvailRegenTorque")
+SAT_AVAIL_DRIVE = signal_bounds(STATUS_FRAME, "AvailDriveTorque")
 
 
 def put_inputs(
@@ -366,15 +344,6 @@ def bms_limits(u: Any) -> tuple[bool, float, float]:
     return True, charge, discharge
 
 
-def saturate(value: float, sat: tuple[float, float, float], floor: bool) -> float:
-    """``value`` clipped into a status signal's range ``sat`` (`SignalSpec.saturate`: ``floor``
-    first rounds it down to the signal's resolution)."""
-    lo, hi, scale = sat
-    if floor:
-        value = math.floor(value / scale + 1e-9) * scale
-    return min(max(value, lo), hi)
-
-
 # --- the kernel: one MCU cycle on the rows ----------------------------------------------------
 
 
@@ -479,7 +448,7 @@ _DBC.__file__ = _can.dbc_path()
 
 KERNEL = kernels.Kernel(
     mcu_cycle,
-    (sys.modules[__name__],),
+    (sys.modules[__name__], frame_rows),
     "the MCU's step",
     # measured on the 2-core machine: compiling 1.7-1.8 s; loading from the cache 0.01 s after
     # another kernel (the plant's), 0.35 s as a process's first

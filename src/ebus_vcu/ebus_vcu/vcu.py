@@ -45,9 +45,9 @@ import numpy as np
 
 from ebus_msgs_py import can as _can
 from ebus_msgs_py import e2e as _e2e
-from ebus_msgs_py import kernels, rows
-from ebus_msgs_py.can import matrix
+from ebus_msgs_py import frame_rows, kernels, rows
 from ebus_msgs_py.e2e import E2EStatus
+from ebus_msgs_py.frame_rows import E2E_OK, frame_fields, put_frame, saturate, signal_bounds
 from ebus_msgs_py.rows import params_view
 from ebus_vcu import params as _params_module
 from ebus_vcu.params import VcuParams
@@ -105,9 +105,6 @@ class VcuOutputs:
 
 # --- the rows ---------------------------------------------------------------------------------
 
-#: a receiver verdict in a row: its index in E2EStatus
-E2E_CODE = {s: float(i) for i, s in enumerate(E2EStatus)}
-E2E_OK = E2E_CODE[E2EStatus.OK]
 
 #: the signals the step reads of each received frame
 BMS_SIGNALS = ("BmsFault", "SOC", "MaxChargePower")
@@ -118,22 +115,14 @@ BRAKE_SIGNALS = ("VehicleMode", "PedalTravel", "DemandDecel")
 REGEN_SIGNALS = ("RegenEnable", "RegenTorqueAllowance", "RegenPowerAllowance")
 
 
-def _frame_fields(prefix: str, signals: tuple[str, ...]) -> list[tuple[str, str]]:
-    """A received frame in a row: a flag for "no values", the verdict's code, then each signal
-    (NaN when the values lack it)."""
-    return [(f"{prefix}_none", "bool"), (f"{prefix}_status", "int")] + [
-        (f"{prefix}_{name}", "float") for name in signals
-    ]
-
-
 #: The inputs row: what `VcuInputs` carries.
 VcuInputRow = make_dataclass(
     "VcuInputRow",
     [
         ("pedal", "float"),
-        *_frame_fields("bms", BMS_SIGNALS),
-        *_frame_fields("bcu", BCU_SIGNALS),
-        *_frame_fields("mcu", MCU_SIGNALS),
+        *frame_fields("bms", BMS_SIGNALS),
+        *frame_fields("bcu", BCU_SIGNALS),
+        *frame_fields("mcu", MCU_SIGNALS),
     ],
     frozen=True,
     namespace={"__module__": __name__},
@@ -189,27 +178,9 @@ BCU_AT = tuple((name, _U.at(f"bcu_{name}")) for name in BCU_SIGNALS)
 MCU_AT = tuple((name, _U.at(f"mcu_{name}")) for name in MCU_SIGNALS)
 
 
-def _signal(frame: str, name: str) -> tuple[float, float, float]:
-    """(minimum, maximum, scale) of signal ``name`` of ``frame`` in the DBC."""
-    sig = matrix().frame(frame).signals[name]
-    return float(sig.minimum), float(sig.maximum), float(sig.scale)
-
-
-SIG_DEMAND_DECEL = _signal(BRAKE_DEMAND_FRAME, "DemandDecel")
-SIG_REGEN_TORQUE = _signal(REGEN_FRAME, "RegenTorqueAllowance")
-SIG_REGEN_POWER = _signal(REGEN_FRAME, "RegenPowerAllowance")
-
-
-def put_frame(
-    u: Any, at: int, slots: tuple[tuple[str, int], ...], values: Any, status: E2EStatus
-) -> None:
-    """A received frame's values (None: none yet) and verdict into the inputs row ``u``: the
-    flag at ``at``, the verdict's code after it, each signal at its offset in ``slots``."""
-    u[at] = 1.0 if values is None else 0.0
-    u[at + 1] = E2E_CODE[status]
-    get = (values or {}).get
-    for name, i in slots:
-        u[i] = float(get(name, math.nan))
+SIG_DEMAND_DECEL = signal_bounds(BRAKE_DEMAND_FRAME, "DemandDecel")
+SIG_REGEN_TORQUE = signal_bounds(REGEN_FRAME, "RegenTorqueAllowance")
+SIG_REGEN_POWER = signal_bounds(REGEN_FRAME, "RegenPowerAllowance")
 
 
 def put_inputs(
@@ -313,14 +284,6 @@ def speed_known_below(u: Any, params: VcuParams) -> bool:
     return False
 
 
-def floor_to(value: float, sig: tuple[float, float, float]) -> float:
-    """``value`` rounded down to the resolution of a signal ``sig`` (minimum, maximum, scale)
-    and clipped into its range."""
-    lo, hi, scale = sig
-    value = math.floor(value / scale + 1e-9) * scale
-    return min(max(value, lo), hi)
-
-
 def _round_half_even(v: float) -> float:
     """The integer nearest to ``v`` (a float), ties to even (Python's ``round(v)``, as a
     float; -0.0 stays -0.0)."""
@@ -374,11 +337,11 @@ def vcu_cycle(x: Any, u: Any, pk: Any, y: Any, out: Any) -> int:
     else:
         mode = MODE_DRIVE
     torque, power = allowance(u, p)
-    torque_sig = floor_to(torque, SIG_REGEN_TORQUE)
-    power_sig = floor_to(power / 1e3, SIG_REGEN_POWER)
+    torque_sig = saturate(torque, SIG_REGEN_TORQUE, True)
+    power_sig = saturate(power / 1e3, SIG_REGEN_POWER, True)
     out[O_VEHICLE_MODE] = float(mode)
     out[O_PEDAL_TRAVEL] = round_tenth(pedal * 100.0)
-    out[O_DEMAND_DECEL] = floor_to(decel, SIG_DEMAND_DECEL)
+    out[O_DEMAND_DECEL] = saturate(decel, SIG_DEMAND_DECEL, True)
     out[O_REGEN_ENABLE] = 1.0 if torque_sig > 0.0 and power_sig > 0.0 else 0.0
     out[O_REGEN_TORQUE_ALLOWANCE] = torque_sig
     out[O_REGEN_POWER_ALLOWANCE] = power_sig
@@ -404,7 +367,7 @@ _DBC.__file__ = _can.dbc_path()
 
 KERNEL = kernels.Kernel(
     vcu_cycle,
-    (sys.modules[__name__],),
+    (sys.modules[__name__], frame_rows),
     "the VCU's step",
     # measured on the 2-core machine: compiling 1.0-1.4 s; loading from the cache 0.01 s after
     # another kernel (the plant's), 0.35 s as a process's first
