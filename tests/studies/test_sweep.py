@@ -193,8 +193,12 @@ def test_sweep_on_an_external_dask_cluster(dask_cluster, tmp_path, capsys):
     out2 = tmp_path / "out2"
     rc = cli.main(["sweep", str(spec), "--out", str(out2), "--scheduler", dask_cluster])
     assert rc == 0  # the same cluster runs a second sweep
+    # stops long enough (a second of a worker's time each) that the timer's thread, which a
+    # loaded machine may schedule late, fires within every point: a 1 s stop took 30 ms
+    long = tmp_path / "long.yaml"
+    long.write_text(spec.read_text().replace("[1.0]", "[30.0]"))
     rc = cli.main(
-        ["sweep", str(spec), "--out", str(out2), "--scheduler", dask_cluster, "--timeout", "0.001"]
+        ["sweep", str(long), "--out", str(out2), "--scheduler", dask_cluster, "--timeout", "0.001"]
     )
     assert rc == 1
     rows = read_rows(out2)
