@@ -13,6 +13,7 @@ from ebus_bcu import bcu, rows
 from ebus_bcu.records import BcuOutputs, BcuState
 from ebus_bcu.rows import params_view
 from ebus_msgs_py import kernels
+from ebus_msgs_py import rows as rows_module
 from ebus_sim.config.scenario import load
 from ebus_sim.engines.batch import run_batch
 
@@ -31,7 +32,7 @@ pytestmark = pytest.mark.skipif(not kernels.available(), reason="numba not impor
 def _recorded(monkeypatch, scenario: str, strategy: str) -> list[tuple]:
     """(state row, input row, params) of every BCU cycle of a batch run, interpreted."""
     calls: list[tuple] = []
-    real = bcu.bcu_cycle
+    real = bcu.KERNEL.fn  # what the app runs interpreted (ebus_msgs_py.rows.StepRows)
     p_of = {}
 
     def recording(x, u, pk, y, out):
@@ -44,10 +45,8 @@ def _recorded(monkeypatch, scenario: str, strategy: str) -> list[tuple]:
 
     with monkeypatch.context() as m:
         m.setenv(kernels.ENV_SWITCH, "0")
-        m.setattr(bcu, "bcu_cycle", recording)
-        import ebus_bcu.app as app
-
-        m.setattr(app, "params_view", view)
+        m.setattr(bcu.KERNEL, "fn", recording)
+        m.setattr(rows_module, "params_view", view)
         sc, _ = load(scenario)
         run_batch(sc, strategy)
     return calls

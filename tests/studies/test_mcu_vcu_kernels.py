@@ -45,15 +45,15 @@ class _Log:
 
 
 def _recording(m: pytest.MonkeyPatch, log: _Log) -> None:
-    for name, module, fn in (("mcu", mcu, "mcu_cycle"), ("vcu", vcu, "vcu_cycle")):
-        real = getattr(module, fn)
+    for name, module in (("mcu", mcu), ("vcu", vcu)):
+        real = module.KERNEL.fn  # what the app runs interpreted (ebus_msgs_py.rows.StepRows)
 
         def kernel(x, u, pk, y, out, real=real, name=name):
             r = real(x, u, pk, y, out)
             log.rows[name].append((list(x), list(u), list(y), list(out)))
             return r
 
-        m.setattr(module, fn, kernel)
+        m.setattr(module.KERNEL, "fn", kernel)
     real_mcu, real_vcu = McuApp.cycle, VcuApp.cycle
 
     def mcu_app_cycle(self, n, t_ns, io, rx):

@@ -12,8 +12,6 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import numpy as np
-
 from ebus_bcu import bcu, rows
 from ebus_bcu.bcu import frame_signals_row, initial_state
 from ebus_bcu.params import BcuParams
@@ -23,7 +21,6 @@ from ebus_bcu.rows import (
     O_ABS_ACTIVE,
     O_VALVE_CMD,
     OUTPUT_SIZE,
-    STATE_SIZE,
     U_AVAIL_DRIVE,
     U_AVAIL_REGEN,
     U_AX,
@@ -43,11 +40,10 @@ from ebus_bcu.rows import (
     U_VCU_DEMAND_VALID,
     U_VEHICLE_MODE,
     U_YAW,
-    params_view,
 )
 from ebus_bcu.stages.estimate import S_OFFSET
 from ebus_bcu.strategies import STRATEGY_CODE
-from ebus_msgs_py import kernels
+from ebus_msgs_py.rows import StepRows
 
 DEMAND_FRAME = "VCU_BrakeDemand"
 ALLOWANCE_FRAME = "VCU_RegenAllowance"
@@ -161,17 +157,11 @@ class BcuApp:
         if strategy is not None and strategy != params.strategy:
             params = replace(params, strategy=strategy)
         self.params = params
-        self.compiled = kernels.available()
-        bcu.prepare(params)  # the compiled step loaded before the first cycle
-        self._pk = params_view(params, self.compiled)
+        self._rows = StepRows(
+            bcu.KERNEL, bcu.warm, initial_state(params), params, INPUT_SIZE, OUTPUT_SIZE
+        )
+        self.compiled = self._rows.compiled
         self._code = STRATEGY_CODE[params.strategy]
-        x = rows.to_row(initial_state(params))
-        if self.compiled:
-            self._x, self._y = np.array(x), np.empty(STATE_SIZE)
-            self._u, self._out = np.zeros(INPUT_SIZE), np.empty(OUTPUT_SIZE)
-        else:
-            self._x, self._y = x, [0.0] * STATE_SIZE
-            self._u, self._out = [0.0] * INPUT_SIZE, [0.0] * OUTPUT_SIZE
         self._last: list[float] | None = None  # the outputs row of the last cycle
         self._answer: tuple[BcuIoOutputs, dict[str, dict[str, float]]] | None = None
         self._answer_t_ns = -1
@@ -179,7 +169,7 @@ class BcuApp:
     @property
     def state(self) -> BcuState:
         """The BCU's state after the last cycle (a record built from its row)."""
-        return rows.from_row(BcuState, self._x)
+        return rows.from_row(BcuState, self._rows.x)
 
     @property
     def last(self) -> BcuOutputs | None:
@@ -198,15 +188,8 @@ class BcuApp:
         """
         if self._answer is not None and t_ns == self._answer_t_ns:
             return self._answer
-        u = self._u
-        put_inputs(u, t_ns * 1e-9, inputs, rx)
-        if self.compiled:
-            bcu.KERNEL.call(self._x, u, self._pk, self._y, self._out)
-            o = self._out.tolist()
-        else:
-            bcu.bcu_cycle(self._x, u, self._pk, self._y, self._out)
-            o = list(self._out)
-        self._x, self._y = self._y, self._x
+        put_inputs(self._rows.u, t_ns * 1e-9, inputs, rx)
+        o = self._rows.run()
         self._last = o
         valves = tuple(int(o[O_VALVE_CMD + i]) for i in range(N_WHEELS))
         active = tuple(o[O_ABS_ACTIVE + i] != 0.0 for i in range(N_WHEELS))
@@ -219,7 +202,7 @@ class BcuApp:
 
     def counters(self) -> dict[str, float]:
         """Diagnostic counters of the control law."""
-        o, x = self._last, self._x
+        o, x = self._last, self._rows.x
         return {
             "fallback_active": o[rows.O_FALLBACK] if o else 0.0,
             "fallback_entries": int(x[rows.BS_SUPERVISOR + rows.SV_ENTRIES]),  # supervise.py

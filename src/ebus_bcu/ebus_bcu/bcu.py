@@ -278,8 +278,7 @@ def prepare(p: BcuParams | None = None) -> None:
     """Load the compiled step now if kernels run compiled and it is not loaded yet, so that a
     BCU's first cycle does not wait for it (a realtime run would miss its first deadlines);
     ``p``: the BCU's parameters (None: the shipped ones)."""
-    if kernels.available() and not KERNEL.loaded():
-        warm(p)
+    KERNEL.prepare(warm, p)
 
 
 def warm(p: BcuParams | None = None) -> float:

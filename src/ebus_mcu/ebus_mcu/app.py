@@ -9,8 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from ebus_mcu import mcu
 from ebus_mcu.mcu import (
     BMS_FRAME,
@@ -21,7 +19,6 @@ from ebus_mcu.mcu import (
     O_TORQUE,
     OUTPUT_SIZE,
     REQUEST_FRAME,
-    STATE_SIZE,
     STATUS_AT,
     STATUS_FRAME,
     McuOutputs,
@@ -31,8 +28,8 @@ from ebus_mcu.mcu import (
     put_inputs,
 )
 from ebus_mcu.params import McuParams
-from ebus_msgs_py import kernels, rows
-from ebus_msgs_py.rows import params_view
+from ebus_msgs_py import rows
+from ebus_msgs_py.rows import StepRows
 
 
 @dataclass(frozen=True)
@@ -61,22 +58,16 @@ class McuApp:
 
     def __init__(self, params: McuParams) -> None:
         self.params = params
-        self.compiled = kernels.available()
-        mcu.prepare(params)  # the compiled step loaded before the first cycle
-        self._pk = params_view(params, self.compiled)
-        x = rows.to_row(initial_state(params))
-        if self.compiled:
-            self._x, self._y = np.array(x), np.empty(STATE_SIZE)
-            self._u, self._out = np.zeros(INPUT_SIZE), np.empty(OUTPUT_SIZE)
-        else:
-            self._x, self._y = x, [0.0] * STATE_SIZE
-            self._u, self._out = [0.0] * INPUT_SIZE, [0.0] * OUTPUT_SIZE
+        self._rows = StepRows(
+            mcu.KERNEL, mcu.warm, initial_state(params), params, INPUT_SIZE, OUTPUT_SIZE
+        )
+        self.compiled = self._rows.compiled
         self._last: list[float] | None = None  # the outputs row of the last cycle
 
     @property
     def state(self) -> McuState:
         """The MCU's state after the last cycle (a record built from its row)."""
-        return rows.from_row(McuState, self._x)
+        return rows.from_row(McuState, self._rows.x)
 
     @property
     def last(self) -> McuOutputs | None:
@@ -87,7 +78,7 @@ class McuApp:
         self, n: int, t_ns: int, inputs: McuIoInputs, rx: Any
     ) -> tuple[McuIoOutputs, dict[str, dict[str, float]]]:
         """Cycle ``n`` at ``t_ns``; ``rx`` is the MCU's CanReceiver, fed and polled."""
-        request, bms, u = rx[REQUEST_FRAME], rx[BMS_FRAME], self._u
+        request, bms, u = rx[REQUEST_FRAME], rx[BMS_FRAME], self._rows.u
         put_inputs(
             u,
             request.values,
@@ -97,19 +88,13 @@ class McuApp:
             inputs.motor_speed_rad_s,
             inputs.motor_torque_nm,
         )
-        if self.compiled:
-            mcu.KERNEL.call(self._x, u, self._pk, self._y, self._out)
-            o = self._out.tolist()
-        else:
-            mcu.mcu_cycle(self._x, u, self._pk, self._y, self._out)
-            o = list(self._out)
-        self._x, self._y = self._y, self._x
+        o = self._rows.run()
         self._last = o
         return McuIoOutputs(o[O_TORQUE]), {STATUS_FRAME: {name: o[i] for name, i in STATUS_AT}}
 
     def counters(self) -> dict[str, float]:
         """Diagnostic counters of the control law."""
-        x, o = self._x, self._last
+        x, o = self._rows.x, self._last
         return {
             "rejected_requests": int(x[MS_REJECTED]),
             "invalid_request_cycles": int(x[MS_INVALID]),

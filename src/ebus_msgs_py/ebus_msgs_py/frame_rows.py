@@ -11,10 +11,16 @@ signal's resolution (a limit is never reported higher than it is).
 from __future__ import annotations
 
 import math
+import types
 from typing import Any
 
-from ebus_msgs_py.can import matrix
+from ebus_msgs_py.can import dbc_path, matrix
 from ebus_msgs_py.e2e import E2EStatus
+
+#: the DBC as a kernel's hashed source (`ebus_msgs_py.kernels.Kernel`'s ``hashed``): a kernel
+#: whose constants come from the DBC recompiles when the DBC changes
+DBC_SOURCE = types.ModuleType("ebus_msgs_py.ebus_dbc")
+DBC_SOURCE.__file__ = dbc_path()
 
 #: a receiver verdict in a row: its index in E2EStatus; the codes a consumer may act on
 E2E_CODE = {s: float(i) for i, s in enumerate(E2EStatus)}

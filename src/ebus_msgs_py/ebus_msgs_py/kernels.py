@@ -175,6 +175,13 @@ class Kernel:
         """Whether this process has compiled or loaded the kernel already (its cost is paid)."""
         return self._dispatcher is not None and bool(self._dispatcher.overloads)
 
+    def prepare(self, warm: Callable[[Any], Any], p: Any = None) -> None:
+        """``warm(p)`` (the kernel's own: a call on rows of parameters ``p``, None the shipped
+        ones) if kernels run compiled and this process has not loaded the kernel yet, so that a
+        first cycle does not wait for it (a realtime node would miss its first deadlines)."""
+        if available() and not self.loaded():
+            warm(p)
+
     def call(self, *args: Any) -> Any:
         """The compiled kernel on ``args`` (its entry point kept per the arguments' Python types:
         a caller passes the same kinds of argument every call)."""

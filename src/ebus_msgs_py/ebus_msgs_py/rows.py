@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from ebus_msgs_py import kernels
+
 N_WHEELS = 4
 
 NONE = math.nan  # a None wheel (e.g. of the BCU's Command)
@@ -292,3 +294,46 @@ def params_view(p: Any, compiled: bool) -> Any:
         last = (p, (views.tuple(*values),), rec)
         views.last = last  # one tuple: a thread reads a parameter set and its views together
     return last[2] if compiled else last[1]
+
+
+class StepRows:
+    """An ECU application's rows between its cycles and its step's kernel run on them: ``x``
+    the state after the last cycle (the record ``state`` as its row to begin with), ``u`` the
+    inputs row the application fills before each `run`. numpy rows when kernels run compiled
+    (``ebus_msgs_py.kernels.available()`` as the rows are built: the kernel is then loaded, by
+    ``warm(params)``, before the first cycle), lists when interpreted (``kernel.fn`` as it is),
+    with the same results."""
+
+    def __init__(
+        self,
+        kernel: kernels.Kernel,
+        warm: Any,
+        state: Any,
+        params: Any,
+        input_size: int,
+        output_size: int,
+    ) -> None:
+        self.kernel = kernel
+        self.compiled = kernels.available()
+        kernel.prepare(warm, params)
+        self.pk = params_view(params, self.compiled)
+        x = to_row(state)
+        n = len(x)
+        if self.compiled:
+            self.x, self.y = np.array(x), np.empty(n)
+            self.u, self.out = np.zeros(input_size), np.empty(output_size)
+        else:
+            self.x, self.y = x, [0.0] * n
+            self.u, self.out = [0.0] * input_size, [0.0] * output_size
+
+    def run(self) -> list[float]:
+        """One cycle of the kernel on the rows (the new state becomes ``x``); the outputs row
+        as a list of floats."""
+        if self.compiled:
+            self.kernel.call(self.x, self.u, self.pk, self.y, self.out)
+            out = self.out.tolist()
+        else:
+            self.kernel.fn(self.x, self.u, self.pk, self.y, self.out)
+            out = list(self.out)
+        self.x, self.y = self.y, self.x
+        return out

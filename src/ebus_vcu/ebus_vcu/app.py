@@ -8,10 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from ebus_msgs_py import kernels, rows
-from ebus_msgs_py.rows import params_view
+from ebus_msgs_py import rows
+from ebus_msgs_py.rows import StepRows
 from ebus_vcu import vcu
 from ebus_vcu.params import VcuParams
 from ebus_vcu.vcu import (
@@ -21,7 +19,6 @@ from ebus_vcu.vcu import (
     OUTPUT_SIZE,
     REGEN_AT,
     REGEN_FRAME,
-    STATE_SIZE,
     VS_REJECTED,
     VcuOutputs,
     VcuState,
@@ -55,22 +52,16 @@ class VcuApp:
 
     def __init__(self, params: VcuParams) -> None:
         self.params = params
-        self.compiled = kernels.available()
-        vcu.prepare(params)  # the compiled step loaded before the first cycle
-        self._pk = params_view(params, self.compiled)
-        x = rows.to_row(initial_state(params))
-        if self.compiled:
-            self._x, self._y = np.array(x), np.empty(STATE_SIZE)
-            self._u, self._out = np.zeros(INPUT_SIZE), np.empty(OUTPUT_SIZE)
-        else:
-            self._x, self._y = x, [0.0] * STATE_SIZE
-            self._u, self._out = [0.0] * INPUT_SIZE, [0.0] * OUTPUT_SIZE
+        self._rows = StepRows(
+            vcu.KERNEL, vcu.warm, initial_state(params), params, INPUT_SIZE, OUTPUT_SIZE
+        )
+        self.compiled = self._rows.compiled
         self._last: list[float] | None = None  # the outputs row of the last cycle
 
     @property
     def state(self) -> VcuState:
         """The VCU's state after the last cycle (a record built from its row)."""
-        return rows.from_row(VcuState, self._x)
+        return rows.from_row(VcuState, self._rows.x)
 
     @property
     def last(self) -> VcuOutputs | None:
@@ -82,17 +73,11 @@ class VcuApp:
     ) -> tuple[VcuIoOutputs, dict[str, dict[str, float]]]:
         """Cycle ``n`` at ``t_ns``; ``rx`` is the VCU's CanReceiver, fed and polled."""
         bms, bcu, mcu = rx["BMS_Status"], rx["BCU_Status"], rx["MCU_Status"]
-        u = self._u
+        u = self._rows.u
         put_inputs(
             u, inputs.pedal, bms.values, bms.status, bcu.values, bcu.status, mcu.values, mcu.status
         )
-        if self.compiled:
-            vcu.KERNEL.call(self._x, u, self._pk, self._y, self._out)
-            o = self._out.tolist()
-        else:
-            vcu.vcu_cycle(self._x, u, self._pk, self._y, self._out)
-            o = list(self._out)
-        self._x, self._y = self._y, self._x
+        o = self._rows.run()
         self._last = o
         frames = {
             BRAKE_DEMAND_FRAME: {name: o[i] for name, i in BRAKE_AT},
@@ -101,4 +86,4 @@ class VcuApp:
         return DEENERGISED, frames
 
     def counters(self) -> dict[str, float]:
-        return {"rejected_pedal": int(self._x[VS_REJECTED])}
+        return {"rejected_pedal": int(self._rows.x[VS_REJECTED])}

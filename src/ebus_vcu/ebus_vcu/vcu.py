@@ -36,7 +36,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-import types
 from collections.abc import Mapping
 from dataclasses import dataclass, make_dataclass
 from typing import Any
@@ -361,10 +360,6 @@ def step(state: VcuState, inputs: VcuInputs, params: VcuParams) -> tuple[VcuStat
     return rows.from_row(VcuState, y), outputs_of(out)
 
 
-#: the DBC the kernel's constants come from, hashed into its cache key with the sources
-_DBC = types.ModuleType("ebus_msgs_py.ebus_dbc")
-_DBC.__file__ = _can.dbc_path()
-
 KERNEL = kernels.Kernel(
     vcu_cycle,
     (sys.modules[__name__], frame_rows),
@@ -372,15 +367,14 @@ KERNEL = kernels.Kernel(
     # measured on the 2-core machine: compiling 1.0-1.4 s; loading from the cache 0.01 s after
     # another kernel (the plant's), 0.35 s as a process's first
     compile_s=1.5,
-    hashed=(rows, _params_module, _can, _e2e, _DBC),
+    hashed=(rows, _params_module, _can, _e2e, frame_rows.DBC_SOURCE),
 )
 
 
 def prepare(p: VcuParams | None = None) -> None:
     """Load the compiled step now if kernels run compiled and it is not loaded yet, so that a
     VCU's first cycle does not wait for it; ``p``: the VCU's parameters (None: the shipped)."""
-    if kernels.available() and not KERNEL.loaded():
-        warm(p)
+    KERNEL.prepare(warm, p)
 
 
 def warm(p: VcuParams | None = None) -> float:
