@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ebus_bcu import bcu, rows
+from ebus_bcu.params import BcuParams
 from ebus_bcu.records import BcuOutputs, BcuState
 from ebus_bcu.rows import params_view
 from ebus_msgs_py import kernels
@@ -40,7 +41,8 @@ def _recorded(monkeypatch, scenario: str, strategy: str) -> list[tuple]:
         return real(x, u, pk, y, out)
 
     def view(p, compiled):  # the app builds its parameters' view once: the run's parameters
-        p_of["p"] = p
+        if isinstance(p, BcuParams):
+            p_of["p"] = p
         return params_view(p, compiled)
 
     with monkeypatch.context() as m:
