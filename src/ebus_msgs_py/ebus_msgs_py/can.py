@@ -9,22 +9,35 @@ travel in one std_msgs/UInt8MultiArray by concatenation (``data`` is N * 16 byte
 from __future__ import annotations
 
 import math
+import operator
 import struct
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
+from typing import Any
 
 import cantools
 import cantools.database
+import numpy as np
 
-from ebus_msgs_py.can_codec import FrameCodec, compile_frame
+from ebus_msgs_py import can_kernel
+from ebus_msgs_py.can_codec import (
+    FT_CODED,
+    FT_LENGTH,
+    FT_SIZE,
+    FT_VALUES_AT,
+    FrameCodec,
+    compile_frame,
+    decode_frame,
+    encode_frame,
+    table,
+)
+from ebus_msgs_py.can_kernel import CAN_EFF_FLAG, CAN_EFF_MASK, CAN_FRAME_SIZE
+from ebus_msgs_py.constants import CYCLE_S
 from ebus_msgs_py.e2e import COUNTER_MODULO, E2EChecker, protect
 
 DBC_FILE = "ebus.dbc"
-CAN_FRAME_SIZE = 16
-CAN_EFF_FLAG = 0x80000000
-CAN_EFF_MASK = 0x1FFFFFFF
 _CAN_FRAME = struct.Struct("<IB3x8s")
 E2E_SIGNALS = ("CRC", "AliveCounter")
 
@@ -155,6 +168,40 @@ class CanMatrix:
             )
             for name, spec in frames.items()
         }
+        # the kernel's table of the DBC (`can_codec.table`): frame f is the f-th message
+        self.index = {m.name: f for f, m in enumerate(self.db.messages)}
+        self.table = table(
+            [
+                (
+                    frames[m.name].frame_id,
+                    frames[m.name].data_id,
+                    every_cycles(frames[m.name]),
+                    self._codecs[m.name],
+                    [(n, s.minimum, s.maximum) for n, s in frames[m.name].signals.items()],
+                )
+                for m in self.db.messages
+            ]
+        )
+        self.table_array = np.array(self.table)
+        self.n_values = sum(len(f.signals) for f in frames.values())
+        self.signal_names = {name: tuple(spec.signals) for name, spec in frames.items()}
+        # per frame: (its values' offset in a value row, the positions of its application
+        # signals there, a getter of their values from a dict, their count, and the offset of
+        # the first when they are one after the other, else -1), for coded frames
+        self.fill: dict[str, tuple[int, tuple[int, ...], Any, int, int] | None] = {}
+        for name, f in self.index.items():
+            fa = f * FT_SIZE
+            if not self.table[fa + FT_CODED]:
+                self.fill[name] = None
+                continue
+            names = self.signal_names[name]
+            app = tuple(i for i, n in enumerate(names) if n not in E2E_SIGNALS)
+            get = operator.itemgetter(*(names[i] for i in app))
+            if len(app) < 2:  # a tuple of values from the getter all the same
+                get = (lambda d, k=names[app[0]]: (d[k],)) if app else (lambda d: ())
+            va = int(self.table[fa + FT_VALUES_AT])
+            run = bool(app) and app == tuple(range(app[0], app[0] + len(app)))
+            self.fill[name] = (va, app, get, len(app), va + app[0] if run else -1)
 
     def frame(self, name: str) -> FrameSpec:
         try:
@@ -182,14 +229,34 @@ class CanMatrix:
         value is quantised by the DBC scaling (what a real receiver would see). The bytes are
         those of `encode_reference` (cantools), packed by the frame's precompiled codec.
         """
-        spec = self.frame(name)
-        full = self._checked(name, values, counter)
-        codec = self._codecs[name]
-        data = codec.pack(full) if codec is not None else None
-        if data is None:  # not compiled, or a raw value cantools will refuse: its error
-            data = self._cantools_encode(name, full)
-        protect(spec.data_id, data, counter)
-        return bytes(data)
+        self.frame(name)
+        fill = self.fill[name]
+        if fill is not None:
+            use = can_kernel.compiled()
+            vals = can_kernel.row(self.n_values, use)
+            if put_values(vals, fill, values):
+                f = self.index[name]
+                length = int(self.table[f * FT_SIZE + FT_LENGTH])
+                if use:
+                    out = np.zeros(length, np.uint8)
+                    err = can_kernel.call(
+                        can_kernel.OP_ENCODE,
+                        self.table_array,
+                        can_kernel.EMPTY_ROW,
+                        can_kernel.EMPTY_ROW,
+                        vals,
+                        can_kernel.EMPTY_IN,
+                        out,
+                        f,
+                        int(counter),
+                    )
+                else:
+                    out = bytearray(length)
+                    err = encode_frame(self.table, f, vals, counter, out, 0)
+                if err == 0:
+                    return bytes(out)
+        # not coded, or a value the row code refuses: cantools, and the errors named
+        return self.encode_reference(name, values, counter)
 
     def encode_reference(self, name: str, values: Mapping[str, float], counter: int) -> bytes:
         """`encode` through cantools alone: the reference the precompiled codec must equal."""
@@ -236,10 +303,31 @@ class CanMatrix:
             raise CanDecodeError(
                 f"{spec.name}: payload is {len(data)} bytes, the DBC says {spec.length}"
             )
-        codec = self._codecs[spec.name]
-        if codec is None:
+        fill = self.fill[spec.name]
+        if fill is None:
             return self.decode_reference(frame_id, data)
-        return spec, codec.unpack(data)
+        f, names = self.index[spec.name], self.signal_names[spec.name]
+        va = fill[0]
+        if can_kernel.compiled():
+            vals = np.zeros(self.n_values)
+            buf = np.frombuffer(bytes(data), np.uint8)
+            can_kernel.call(
+                can_kernel.OP_DECODE,
+                self.table_array,
+                can_kernel.EMPTY_ROW,
+                can_kernel.EMPTY_ROW,
+                vals,
+                buf,
+                can_kernel.EMPTY_OUT,
+                f,
+                0,
+            )
+            got = vals[va : va + len(names)].tolist()
+        else:
+            got = [0.0] * self.n_values
+            decode_frame(self.table, f, data, 0, got)
+            got = got[va : va + len(names)]
+        return spec, dict(zip(names, got, strict=True))
 
     def decode_reference(self, frame_id: int, data: bytes) -> tuple[FrameSpec, dict[str, float]]:
         """`decode` through cantools alone: the reference the precompiled codec must equal."""
@@ -261,6 +349,31 @@ class CanMatrix:
             timeout_ns=round(spec.timeout_s(missed_cycles) * 1e9),
             max_counter_gap=max_counter_gap,
         )
+
+
+def every_cycles(spec: FrameSpec) -> int:
+    """Every how many bus cycles (10 ms base) a frame with its DBC cycle time is sent."""
+    return max(1, round(spec.cycle_time_s / CYCLE_S))
+
+
+def put_values(vals: Any, fill: tuple[int, tuple[int, ...], Any, int, int], values: Any) -> bool:
+    """A frame's application values from dict ``values`` into value row ``vals`` at the
+    frame's place (`CanMatrix.fill`), each as ``float(value)``; False if any is missing, not a
+    number, or the dict holds other keys too (`CanMatrix.encode_reference` then names the
+    error)."""
+    va, app, get, n, lo = fill
+    try:
+        if len(values) != n:
+            return False
+        got = list(map(float, get(values)))
+        if lo >= 0:
+            vals[lo : lo + n] = got
+        else:
+            for i, v in zip(app, got, strict=True):
+                vals[va + i] = v
+    except (KeyError, TypeError, ValueError):
+        return False
+    return True
 
 
 @cache

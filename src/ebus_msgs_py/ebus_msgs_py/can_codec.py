@@ -21,7 +21,10 @@ the frame to cantools, which raises its own error (same message as before).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import cantools.database
 from cantools.database.conversion import (
@@ -30,6 +33,9 @@ from cantools.database.conversion import (
     LinearIntegerConversion,
     NamedSignalConversion,
 )
+
+from ebus_msgs_py import rows
+from ebus_msgs_py.e2e import COUNTER_MODULO, protect_at
 
 
 @dataclass(frozen=True)
@@ -77,62 +83,205 @@ def compile_signal(sig: cantools.database.can.Signal) -> SignalCodec | None:
     )
 
 
-# cantools' numeric_scaled_to_raw and raw_to_scaled per conversion class, written out (x: the
-# physical value, r: the raw integer; S, O: the conversion's scale and offset)
-_RAW_OF = {
-    "identity": "round(x)",
-    "linear_int": "round(q if m == 0 else (x - O) / S)",  # q, m = divmod(x - O, S) first
-    "linear": "round((x - O) / S)",
-}
-_PHYSICAL_OF = {"identity": "r", "linear_int": "r * S + O", "linear": "r * S + O"}
+# --- the DBC as flat rows (a compiled kernel's tables) ---------------------------------------
 
 
-def _source(length: int, signals: tuple[SignalCodec, ...]) -> str:
-    """Python source of ``pack(values)`` and ``unpack(data)`` for one frame, one line or two per
-    signal: no loop, no call per signal (S3, O3: signal 3's scale and offset, bound by name)."""
-    pack = ["def pack(v):", "    w = 0"]
-    unpack = ["def unpack(d):", "    w = from_bytes(d, 'little')"]
-    for i, s in enumerate(signals):
-        lo, hi = s.raw_bounds
-        raw = _RAW_OF[s.kind].replace("S", f"S{i}").replace("O", f"O{i}").replace("x", f"x{i}")
-        pack.append(f"    x{i} = v[{s.name!r}]")
-        if s.kind == "linear_int":
-            pack.append(f"    q, m = divmod(x{i} - O{i}, S{i})")
-        pack.append(f"    r = {raw}")
-        pack.append(f"    if r < {lo} or r > {hi}:\n        return None")
-        pack.append(f"    w |= (r & {(1 << s.length) - 1}) << {s.start}")
-        unpack.append(f"    r{i} = (w >> {s.start}) & {(1 << s.length) - 1}")
-        if s.signed:
-            unpack.append(f"    if r{i} >> {s.length - 1}:\n        r{i} -= {1 << s.length}")
-    pack.append(f"    return bytearray(w.to_bytes({length}, 'little'))")
-    phys = (
-        _PHYSICAL_OF[s.kind].replace("S", f"S{i}").replace("O", f"O{i}").replace("r", f"r{i}")
-        for i, s in enumerate(signals)
+@dataclass(frozen=True)
+class FrameRow:
+    """One frame of the table (`table`): its CAN ID, payload length, E2E data ID, every how many
+    bus cycles it is sent, its signals' count, the offsets of its first signal's row in the
+    table and of its first value in a value row, and whether the row code encodes it (1.0: a
+    compiled codec, 0.0: cantools does)."""
+
+    frame_id: int
+    length: int
+    data_id: int
+    every: int
+    n_signals: int
+    signals_at: int
+    values_at: int
+    coded: bool
+
+
+@dataclass(frozen=True)
+class SignalRow:
+    """One little-endian integer signal of the table: start bit, length, signedness, cantools'
+    conversion as floats (``raw = round((x - offset) / scale)``, ``x = raw * scale + offset``:
+    for a float value these equal cantools' formulas of every conversion class, the divmod path
+    of ``LinearIntegerConversion`` included, which only differs for an int value), the DBC
+    range, the raw range of the bits, and ``e2e``: 0 an application signal, `E2E_CRC` the CRC
+    (packed as 0, then written by the E2E protection), `E2E_COUNTER` the alive counter."""
+
+    start: int
+    length: int
+    signed: bool
+    scale: float
+    offset: float
+    minimum: float
+    maximum: float
+    raw_min: int
+    raw_max: int
+    e2e: int
+
+
+_FT, _SG = rows.layout(FrameRow), rows.layout(SignalRow)
+FT_SIZE, SG_SIZE = _FT.size, _SG.size
+FT_ID, FT_LENGTH, FT_DATA_ID = _FT.at("frame_id"), _FT.at("length"), _FT.at("data_id")
+FT_EVERY, FT_N_SIGNALS = _FT.at("every"), _FT.at("n_signals")
+FT_SIGNALS_AT, FT_VALUES_AT, FT_CODED = _FT.at("signals_at"), _FT.at("values_at"), _FT.at("coded")
+SG_START, SG_LENGTH, SG_SIGNED = _SG.at("start"), _SG.at("length"), _SG.at("signed")
+SG_SCALE, SG_OFFSET = _SG.at("scale"), _SG.at("offset")
+SG_MIN, SG_MAX = _SG.at("minimum"), _SG.at("maximum")
+SG_RAW_MIN, SG_RAW_MAX, SG_E2E = _SG.at("raw_min"), _SG.at("raw_max"), _SG.at("e2e")
+E2E_CRC, E2E_COUNTER = 1, 2  # SignalRow.e2e of the CRC and of the alive counter
+E2E_NAMES = {"CRC": E2E_CRC, "AliveCounter": E2E_COUNTER}
+MAX_SIGNAL_BITS = 62  # the row code's raw values are int64: longer signals stay cantools'
+
+
+def table(frames: Sequence[tuple[Any, int, int, FrameCodec | None, Sequence[tuple]]]) -> list:
+    """The flat table of ``frames``: (frame ID, E2E data ID, every how many cycles it is sent,
+    its codec or None, per signal (name, DBC minimum, DBC maximum)); the frame rows first (frame
+    ``f`` at ``f * FT_SIZE``), then every signal row. A value row of the table has one value
+    per signal of every frame, frame after frame (`FrameRow.values_at`)."""
+    rows_f, rows_s, n_values = [], [], 0
+    at = len(frames) * FT_SIZE
+    for frame_id, data_id, every, codec, bounds in frames:
+        sigs = codec.signals if codec is not None else ()
+        n = len(sigs)
+        coded = (
+            codec is not None
+            and codec.length >= 2
+            and n == len(bounds)
+            and all(s.length <= MAX_SIGNAL_BITS for s in sigs)
+        )
+        rows_f.append(
+            FrameRow(
+                frame_id,
+                codec.length if codec else 0,
+                data_id,
+                every,
+                n,
+                at + len(rows_s) * SG_SIZE,
+                n_values,
+                coded,
+            )
+        )
+        for s, (_, lo, hi) in zip(sigs, bounds, strict=False):
+            raw_lo, raw_hi = s.raw_bounds
+            rows_s.append(
+                SignalRow(
+                    s.start,
+                    s.length,
+                    s.signed,
+                    float(s.scale),
+                    float(s.offset),
+                    lo,
+                    hi,
+                    raw_lo,
+                    raw_hi,
+                    E2E_NAMES.get(s.name, 0),
+                )
+            )
+        n_values += n
+    out: list[float] = []
+    for r in (*rows_f, *rows_s):
+        out.extend(rows.to_row(r))
+    return out
+
+
+# --- the row code: one frame's payload from its value row, and back ----------------------------
+
+
+def frame_due(tab: Any, f: int, n: int) -> bool:
+    """Whether frame ``f`` of table ``tab`` is sent in bus cycle ``n`` (10 ms base)."""
+    return n % int(tab[f * FT_SIZE + FT_EVERY]) == 0
+
+
+def put_bits(out: Any, o: int, start: int, length: int, raw: int) -> None:
+    """OR the ``length`` low bits of ``raw`` (two's complement) into the little-endian payload
+    at ``out[o:]`` from bit ``start`` on (the bits there are 0)."""
+    u = raw & ((1 << length) - 1)
+    pos, rem = start, length
+    while rem > 0:
+        i, sh = o + (pos >> 3), pos & 7
+        k = min(8 - sh, rem)
+        out[i] = out[i] | ((u & ((1 << k) - 1)) << sh)
+        u >>= k
+        pos += k
+        rem -= k
+
+
+def get_bits(buf: Any, b: int, start: int, length: int, signed: bool) -> int:
+    """The raw value of the ``length`` bits from bit ``start`` of the little-endian payload at
+    ``buf[b:]`` (two's complement when ``signed``)."""
+    r, pos, rem, sh_out = 0, start, length, 0
+    while rem > 0:
+        i, sh = b + (pos >> 3), pos & 7
+        k = min(8 - sh, rem)
+        r |= ((int(buf[i]) >> sh) & ((1 << k) - 1)) << sh_out
+        sh_out += k
+        pos += k
+        rem -= k
+    if signed and (r >> (length - 1)) & 1:
+        r -= 1 << length
+    return r
+
+
+def encode_frame(tab: Any, f: int, vals: Any, counter: int, out: Any, o: int) -> int:
+    """Frame ``f``'s payload into ``out[o : o + length]`` from its values in value row ``vals``
+    (physical units; the CRC's and the alive counter's are not read) with alive counter
+    ``counter``, E2E protected; 0, or ``i + 1`` when its signal ``i`` is refused: not finite or
+    outside its DBC range (checked first, over every signal, in DBC order), or a raw value that
+    does not fit its bits. The frame must be coded (`FrameRow.coded`)."""
+    fa = f * FT_SIZE
+    length, n = int(tab[fa + FT_LENGTH]), int(tab[fa + FT_N_SIGNALS])
+    sa, va = int(tab[fa + FT_SIGNALS_AT]), int(tab[fa + FT_VALUES_AT])
+    for i in range(n):
+        g = sa + i * SG_SIZE
+        if tab[g + SG_E2E] == 0.0:
+            x = vals[va + i]
+            if not math.isfinite(x) or x < tab[g + SG_MIN] or x > tab[g + SG_MAX]:
+                return i + 1
+    for i in range(length):
+        out[o + i] = 0
+    for i in range(n):
+        g = sa + i * SG_SIZE
+        e2e = tab[g + SG_E2E]
+        x = 0.0 if e2e == E2E_CRC else vals[va + i]
+        if e2e == E2E_COUNTER:
+            x = float(counter % COUNTER_MODULO)
+        raw = round((x - tab[g + SG_OFFSET]) / tab[g + SG_SCALE])
+        if raw < tab[g + SG_RAW_MIN] or raw > tab[g + SG_RAW_MAX]:
+            return i + 1
+        put_bits(out, o, int(tab[g + SG_START]), int(tab[g + SG_LENGTH]), raw)
+    protect_at(int(tab[fa + FT_DATA_ID]), out, o, length, counter)
+    return 0
+
+
+def decode_frame(tab: Any, f: int, buf: Any, b: int, vals: Any) -> None:
+    """Every signal's physical value of frame ``f``'s payload at ``buf[b:]`` (its DBC length)
+    into value row ``vals`` (CRC and alive counter included). The frame must be coded."""
+    fa = f * FT_SIZE
+    n, sa, va = (
+        int(tab[fa + FT_N_SIGNALS]),
+        int(tab[fa + FT_SIGNALS_AT]),
+        int(tab[fa + FT_VALUES_AT]),
     )
-    items = ", ".join(f"{s.name!r}: float({e})" for s, e in zip(signals, phys, strict=True))
-    unpack.append(f"    return {{{items}}}")
-    return "\n".join(pack + unpack) + "\n"
+    for i in range(n):
+        g = sa + i * SG_SIZE
+        raw = get_bits(
+            buf, b, int(tab[g + SG_START]), int(tab[g + SG_LENGTH]), tab[g + SG_SIGNED] != 0.0
+        )
+        vals[va + i] = raw * tab[g + SG_SCALE] + tab[g + SG_OFFSET]
 
 
 class FrameCodec:
-    """Pack and unpack one frame's signals (no E2E, no range check: `CanMatrix` does those).
-
-    ``pack(values)``: the payload (bytearray) of ``values`` (every signal, physical units), or
-    None when a raw value does not fit its bits (cantools then raises its error).
-    ``unpack(data)``: every signal's physical value (float) of a payload of ``length`` bytes, in
-    DBC order. Both are generated from the signals (``source``) and compiled once.
-    """
+    """One frame the row code encodes and decodes (`encode_frame`, `decode_frame`, over the
+    rows of `table`): its payload length and its signals, in DBC order."""
 
     def __init__(self, length: int, signals: tuple[SignalCodec, ...]) -> None:
         self.length = length
         self.signals = signals
-        self.source = _source(length, signals)
-        namespace: dict = {"from_bytes": int.from_bytes}
-        for i, s in enumerate(signals):
-            namespace[f"S{i}"], namespace[f"O{i}"] = s.scale, s.offset
-        exec(compile(self.source, f"<can codec of {length}-byte frame>", "exec"), namespace)
-        self.pack = namespace["pack"]
-        self.unpack = namespace["unpack"]
 
 
 def compile_frame(msg: cantools.database.can.Message) -> FrameCodec | None:

@@ -22,11 +22,12 @@ is tolerated and counted while a sustained loss makes the stream unusable:
 from __future__ import annotations
 
 import enum
-from collections import deque
+import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
+from ebus_msgs_py import rows
 from ebus_msgs_py.params import param
 
 CRC8_POLY = 0x1D
@@ -56,20 +57,32 @@ def crc8_j1850(data: bytes | bytearray | memoryview, crc: int = CRC8_INIT) -> in
     return crc ^ CRC8_XOR_OUT
 
 
-def frame_crc(data_id: int, payload: bytes | bytearray) -> int:
-    """CRC of one 8-byte frame: data ID (little endian) then bytes 1..7 of the payload."""
+def crc_at(data_id: int, buf: Any, at: int, n: int) -> int:
+    """CRC of the ``n``-byte payload at ``buf[at:]`` (row code): data ID (little endian) then
+    payload bytes 1..n-1."""
     table = _TABLE
     crc = table[CRC8_INIT ^ (data_id & 0xFF)]
     crc = table[crc ^ ((data_id >> 8) & 0xFF)]
-    for b in payload[1:]:
-        crc = table[crc ^ b]
+    for i in range(at + 1, at + n):
+        crc = table[crc ^ int(buf[i])]
     return crc ^ CRC8_XOR_OUT
+
+
+def frame_crc(data_id: int, payload: bytes | bytearray) -> int:
+    """CRC of one 8-byte frame: data ID (little endian) then bytes 1..7 of the payload."""
+    return crc_at(data_id, payload, 0, len(payload))
+
+
+def protect_at(data_id: int, buf: Any, at: int, n: int, counter: int) -> None:
+    """Write ``counter`` (mod 16) and the CRC into the ``n``-byte payload at ``buf[at:]`` in
+    place (row code)."""
+    buf[at + 1] = (int(buf[at + 1]) & 0xF0) | (counter % COUNTER_MODULO)
+    buf[at] = crc_at(data_id, buf, at, n)
 
 
 def protect(data_id: int, payload: bytearray, counter: int) -> None:
     """Write ``counter`` (mod 16) and the CRC into ``payload`` in place."""
-    payload[1] = (payload[1] & 0xF0) | (counter % COUNTER_MODULO)
-    payload[0] = frame_crc(data_id, payload)
+    protect_at(data_id, payload, 0, len(payload), counter)
 
 
 class E2EStatus(enum.Enum):
@@ -87,57 +100,6 @@ class E2EStatus(enum.Enum):
     def valid(self) -> bool:
         """True when a consumer may act on the data."""
         return self is E2EStatus.OK or self is E2EStatus.OK_SOME_LOST
-
-
-@dataclass
-class E2EChecker:
-    """Checks one frame stream: CRC, alive counter continuity and timeout.
-
-    ``max_counter_gap`` is how many counter steps in one go are still accepted as OK (1 means every
-    frame must arrive; 2 tolerates one lost frame). ``timeout_ns`` is how long without a frame makes
-    the stream TIMEOUT (three missed cycles: docs/INTERFACES.md, CAN matrix and E2E).
-    """
-
-    data_id: int
-    timeout_ns: int
-    max_counter_gap: int = 1
-    last_counter: int | None = None
-    last_rx_ns: int | None = None
-    status: E2EStatus = E2EStatus.NO_DATA
-    last_gap: int = 1  # counter steps from the previous good frame to the last one checked
-
-    def check(self, payload: bytes | bytearray, now_ns: int) -> E2EStatus:
-        """Classify one received frame; updates the stream state and returns the verdict."""
-        if len(payload) < 2 or frame_crc(self.data_id, payload) != payload[0]:
-            self.status = E2EStatus.BAD_CRC
-            return self.status
-        counter = payload[1] & 0x0F
-        if self.last_counter is None:
-            verdict = E2EStatus.OK
-            self.last_gap = 1
-        else:
-            gap = self.last_gap = (counter - self.last_counter) % COUNTER_MODULO
-            if gap == 0:
-                verdict = E2EStatus.REPEATED
-            elif gap > self.max_counter_gap:
-                verdict = E2EStatus.SKIPPED
-            elif gap > 1:
-                verdict = E2EStatus.OK_SOME_LOST
-            else:
-                verdict = E2EStatus.OK
-        if verdict is not E2EStatus.REPEATED:
-            self.last_counter = counter
-            self.last_rx_ns = now_ns
-        self.status = verdict
-        return verdict
-
-    def poll(self, now_ns: int) -> E2EStatus:
-        """Status of the stream at ``now_ns`` without a new frame (detects timeout)."""
-        if self.last_rx_ns is None:
-            return E2EStatus.NO_DATA if self.status is E2EStatus.NO_DATA else self.status
-        if now_ns - self.last_rx_ns > self.timeout_ns:
-            self.status = E2EStatus.TIMEOUT
-        return self.status
 
 
 # --- the receive state machine -----------------------------------------------------------------
@@ -272,41 +234,412 @@ class E2EReceiveParams:
         )
 
 
-@dataclass
+# --- the row code: a stream's state as one flat row ----------------------------------------------
+
+
+@dataclass(frozen=True)
+class StreamRow:
+    """The row of one received frame stream (`E2EStream`; a receiver keeps those of all its
+    streams in one row): the checker's configuration and state (`E2EChecker`), the stream's
+    slot and thresholds (`E2EParams`), its state, counts and window bookkeeping, the verdict on
+    the last frame received and how many good frames were decoded (``good``, for a receiver's
+    values). The window of the last checks follows the row, ``window_checks`` slots (a ring
+    from ``window_head``, ``window_len`` long). Verdicts, states and checks are their codes
+    (``V_*``, ``X_*``, ``C_*``)."""
+
+    data_id: int
+    timeout_ns: int
+    max_counter_gap: int
+    last_counter: int | None
+    last_rx_ns: int | None
+    status: int
+    last_gap: int
+    slot_ns: int
+    window_checks: int
+    min_ok_init: int
+    max_error_init: int
+    min_ok_valid: int
+    max_error_valid: int
+    max_bad_run: int
+    recovery_ok_run: int
+    arrival_margin: float
+    state: int
+    reason: int
+    ok: int
+    errors: int
+    lost: int
+    invalid_entries: int
+    recoveries: int
+    ok_run: int
+    bad_run: int
+    last_bad: int
+    window_len: int
+    window_head: int
+    window_ok: int
+    window_err: int
+    last_arrival_ns: int | None
+    marked_missing: int
+    last_verdict: int
+    good: int
+
+
+_ST = rows.layout(StreamRow)
+ST_DATA_ID, ST_TIMEOUT_NS, ST_MAX_GAP = (
+    _ST.at(n) for n in ("data_id", "timeout_ns", "max_counter_gap")
+)
+ST_LAST_COUNTER, ST_LAST_RX_NS = _ST.at("last_counter"), _ST.at("last_rx_ns")
+ST_STATUS, ST_LAST_GAP, ST_SLOT_NS = _ST.at("status"), _ST.at("last_gap"), _ST.at("slot_ns")
+ST_WINDOW_CHECKS, ST_MIN_OK_INIT = _ST.at("window_checks"), _ST.at("min_ok_init")
+ST_MAX_ERROR_INIT, ST_MIN_OK_VALID = _ST.at("max_error_init"), _ST.at("min_ok_valid")
+ST_MAX_ERROR_VALID, ST_MAX_BAD_RUN = _ST.at("max_error_valid"), _ST.at("max_bad_run")
+ST_RECOVERY_OK_RUN, ST_ARRIVAL_MARGIN = _ST.at("recovery_ok_run"), _ST.at("arrival_margin")
+ST_STATE, ST_REASON, ST_OK, ST_ERRORS = (_ST.at(n) for n in ("state", "reason", "ok", "errors"))
+ST_LOST, ST_INVALID_ENTRIES = _ST.at("lost"), _ST.at("invalid_entries")
+ST_RECOVERIES, ST_OK_RUN, ST_BAD_RUN = _ST.at("recoveries"), _ST.at("ok_run"), _ST.at("bad_run")
+ST_LAST_BAD, ST_WINDOW_LEN, ST_WINDOW_HEAD = (
+    _ST.at(n) for n in ("last_bad", "window_len", "window_head")
+)
+ST_WINDOW_OK, ST_WINDOW_ERR = _ST.at("window_ok"), _ST.at("window_err")
+ST_LAST_ARRIVAL_NS, ST_MARKED_MISSING = _ST.at("last_arrival_ns"), _ST.at("marked_missing")
+ST_LAST_VERDICT, ST_GOOD = _ST.at("last_verdict"), _ST.at("good")
+ST_WINDOW = _ST.size  # the window's first slot
+#: the checker's part of the row (`E2EChecker` holds these alone)
+CHECKER_FIELDS = (
+    ST_DATA_ID,
+    ST_TIMEOUT_NS,
+    ST_MAX_GAP,
+    ST_LAST_COUNTER,
+    ST_LAST_RX_NS,
+    ST_STATUS,
+    ST_LAST_GAP,
+)
+
+#: verdict codes (`E2EStatus`, in its order), state codes (`E2EState`), check codes (`Check`)
+V_OK, V_OK_SOME_LOST, V_BAD_CRC, V_REPEATED, V_SKIPPED, V_TIMEOUT, V_NO_DATA = (
+    float(i) for i in range(7)
+)
+X_NODATA, X_INIT, X_VALID, X_INVALID = (float(i) for i in range(4))
+C_OK, C_ERROR, C_MISSING = (float(i) for i in range(3))
+STATUSES = tuple(E2EStatus)  # by code
+STATES = tuple(E2EState)
+assert [s.name for s in STATUSES] == [
+    "OK",
+    "OK_SOME_LOST",
+    "BAD_CRC",
+    "REPEATED",
+    "SKIPPED",
+    "TIMEOUT",
+    "NO_DATA",
+]
+assert [int(s) for s in STATES] == [0, 1, 2, 3] and [int(c) for c in Check] == [0, 1, 2]
+STATUS_CODE = {s: float(i) for i, s in enumerate(STATUSES)}
+
+
+def stream_size(params: E2EParams) -> int:
+    """Length of a stream's row with thresholds ``params`` (the window follows `StreamRow`)."""
+    return ST_WINDOW + params.window_checks
+
+
+def verdict_valid(v: float) -> bool:
+    """`E2EStatus.valid` of verdict code ``v``."""
+    return v in (V_OK, V_OK_SOME_LOST)
+
+
+def checker_check(s: Any, at: int, buf: Any, b: int, n: int, now_ns: int) -> float:
+    """`E2EChecker.check` of the ``n``-byte payload at ``buf[b:]`` on the stream row at
+    ``s[at:]``: the verdict's code."""
+    if n < 2 or crc_at(int(s[at + ST_DATA_ID]), buf, b, n) != int(buf[b]):
+        s[at + ST_STATUS] = V_BAD_CRC
+        return V_BAD_CRC
+    counter = int(buf[b + 1]) & 0x0F
+    last = s[at + ST_LAST_COUNTER]
+    if last != last:  # None: the first frame
+        verdict = V_OK
+        s[at + ST_LAST_GAP] = 1.0
+    else:
+        gap = (counter - int(last)) % COUNTER_MODULO
+        s[at + ST_LAST_GAP] = float(gap)
+        if gap == 0:
+            verdict = V_REPEATED
+        elif gap > s[at + ST_MAX_GAP]:
+            verdict = V_SKIPPED
+        elif gap > 1:
+            verdict = V_OK_SOME_LOST
+        else:
+            verdict = V_OK
+    if verdict != V_REPEATED:
+        s[at + ST_LAST_COUNTER] = float(counter)
+        s[at + ST_LAST_RX_NS] = float(now_ns)
+    s[at + ST_STATUS] = verdict
+    return verdict
+
+
+def checker_poll(s: Any, at: int, now_ns: int) -> float:
+    """`E2EChecker.poll` on the stream row at ``s[at:]``: the status code."""
+    last = s[at + ST_LAST_RX_NS]
+    if last == last and now_ns - last > s[at + ST_TIMEOUT_NS]:
+        s[at + ST_STATUS] = V_TIMEOUT
+    return s[at + ST_STATUS]
+
+
+def stream_check(s: Any, at: int, buf: Any, b: int, n: int, now_ns: int) -> tuple[float, float]:
+    """The first half of `E2EStream.frame` on the row at ``s[at:]``: (verdict code, slots the
+    counter says were lost before this frame) of the payload at ``buf[b : b + n]``."""
+    verdict = checker_check(s, at, buf, b, n, now_ns)
+    seen = s[at + ST_BAD_RUN]  # slots since the last good frame already counted (lost or bad)
+    lost = s[at + ST_LAST_GAP] - 1.0 - seen  # further slots the counter says were lost
+    if verdict == V_SKIPPED and seen > 0:
+        # a counter jump after a loss this stream already saw by its missing slots: the
+        # sender went on counting (resynchronise; the state machine wants a good run). The
+        # 4-bit counter may have wrapped: the slots still unaccounted come from the time.
+        verdict = V_OK_SOME_LOST
+        s[at + ST_STATUS] = verdict
+        slots = round((now_ns - s[at + ST_LAST_ARRIVAL_NS]) / s[at + ST_SLOT_NS])
+        lost = slots - 1.0 - s[at + ST_MARKED_MISSING]
+    s[at + ST_LAST_ARRIVAL_NS] = float(now_ns)
+    s[at + ST_MARKED_MISSING] = 0.0
+    return verdict, lost
+
+
+def stream_account(s: Any, at: int, verdict: float, lost: float) -> None:
+    """The second half of `E2EStream.frame`: the checks a frame with ``verdict`` (after its
+    decoding) and ``lost`` slots before it bring into the window."""
+    if verdict_valid(verdict):
+        for _ in range(int(lost) if lost > 0 else 0):
+            stream_add(s, at, C_MISSING, V_TIMEOUT)  # lost, seen by the counter
+        stream_add(s, at, C_OK, verdict)
+    elif verdict == V_REPEATED:
+        stream_add(s, at, C_MISSING, verdict)  # no new data in this slot
+    else:
+        stream_add(s, at, C_ERROR, verdict)
+
+
+def stream_poll(s: Any, at: int, now_ns: int) -> float:
+    """`E2EStream.poll` on the row at ``s[at:]``: the state's code."""
+    last = s[at + ST_LAST_ARRIVAL_NS]
+    if last != last:
+        return s[at + ST_STATE]
+    elapsed = (now_ns - last) / s[at + ST_SLOT_NS] - s[at + ST_ARRIVAL_MARGIN]
+    missing = int(elapsed) if elapsed > 0 else 0
+    while s[at + ST_MARKED_MISSING] < missing:
+        s[at + ST_MARKED_MISSING] += 1.0
+        stream_add(s, at, C_MISSING, V_TIMEOUT)
+    return s[at + ST_STATE]
+
+
+def stream_add(s: Any, at: int, check: float, verdict: float) -> None:
+    """One slot's ``check`` into the window (the oldest out once it is full), the counts, and
+    the state machine's transition."""
+    w, n, head = (
+        int(s[at + ST_WINDOW_CHECKS]),
+        int(s[at + ST_WINDOW_LEN]),
+        int(s[at + ST_WINDOW_HEAD]),
+    )
+    if n < w:
+        s[at + ST_WINDOW + (head + n) % w] = check
+        s[at + ST_WINDOW_LEN] = float(n + 1)
+    else:
+        old = s[at + ST_WINDOW + head]
+        s[at + ST_WINDOW + head] = check
+        s[at + ST_WINDOW_HEAD] = float((head + 1) % w)
+        if old == C_OK:
+            s[at + ST_WINDOW_OK] -= 1.0
+        elif old == C_ERROR:
+            s[at + ST_WINDOW_ERR] -= 1.0
+    if check == C_OK:
+        s[at + ST_OK] += 1.0
+        s[at + ST_WINDOW_OK] += 1.0
+        s[at + ST_OK_RUN] += 1.0
+        s[at + ST_BAD_RUN] = 0.0
+    else:
+        if check == C_ERROR:
+            s[at + ST_ERRORS] += 1.0
+            s[at + ST_WINDOW_ERR] += 1.0
+        else:
+            s[at + ST_LOST] += 1.0
+        s[at + ST_OK_RUN] = 0.0
+        s[at + ST_BAD_RUN] += 1.0
+        s[at + ST_LAST_BAD] = verdict
+    stream_transition(s, at)
+
+
+def stream_transition(s: Any, at: int) -> None:
+    """The state machine's step after a check (module docstring; docs/FAULTS.md)."""
+    state, ok, err = s[at + ST_STATE], s[at + ST_WINDOW_OK], s[at + ST_WINDOW_ERR]
+    bad_run = s[at + ST_BAD_RUN]
+    full = s[at + ST_WINDOW_LEN] >= s[at + ST_WINDOW_CHECKS]
+    if state in (X_NODATA, X_INIT):
+        if ok >= s[at + ST_MIN_OK_INIT] and err <= s[at + ST_MAX_ERROR_INIT] and bad_run == 0:
+            s[at + ST_STATE] = X_VALID
+        elif err > s[at + ST_MAX_ERROR_INIT] or bad_run > s[at + ST_MAX_BAD_RUN]:
+            stream_invalid(s, at)
+        else:
+            s[at + ST_STATE] = X_INIT
+    elif state == X_VALID:
+        if (
+            bad_run > s[at + ST_MAX_BAD_RUN]
+            or err > s[at + ST_MAX_ERROR_VALID]
+            or (full and ok < s[at + ST_MIN_OK_VALID])
+        ):
+            stream_invalid(s, at)
+    elif s[at + ST_OK_RUN] >= s[at + ST_RECOVERY_OK_RUN] and err <= s[at + ST_MAX_ERROR_VALID]:
+        s[at + ST_STATE] = X_VALID
+        s[at + ST_RECOVERIES] += 1.0
+
+
+def stream_invalid(s: Any, at: int) -> None:
+    s[at + ST_STATE] = X_INVALID
+    s[at + ST_REASON] = s[at + ST_LAST_BAD]
+    s[at + ST_INVALID_ENTRIES] += 1.0
+
+
+# --- the record API: the checker and the stream as views of their rows --------------------------
+
+
+class _Slot:
+    """An attribute of a checker or stream that lives in its row (``obj._s[obj._at + at]``):
+    ``kind`` int, ``opt`` (int or None: NaN), ``status`` (`E2EStatus`), ``state`` (`E2EState`)."""
+
+    def __init__(self, at: int, kind: str = "int") -> None:
+        self.at, self.kind = at, kind
+
+    def __get__(self, obj: Any, owner: Any = None) -> Any:
+        if obj is None:
+            return self
+        v = obj._s[obj._at + self.at]
+        if self.kind == "int":
+            return int(v)
+        if self.kind == "status":
+            return STATUSES[int(v)]
+        if self.kind == "state":
+            return STATES[int(v)]
+        return None if v != v else int(v)
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        if self.kind == "status":
+            value = STATUS_CODE[value]
+        obj._s[obj._at + self.at] = math.nan if value is None else float(value)
+
+
+class E2EChecker:
+    """Checks one frame stream: CRC, alive counter continuity and timeout.
+
+    ``max_counter_gap`` is how many counter steps in one go are still accepted as OK (1 means every
+    frame must arrive; 2 tolerates one lost frame). ``timeout_ns`` is how long without a frame makes
+    the stream TIMEOUT (three missed cycles: docs/INTERFACES.md, CAN matrix and E2E). Its state
+    lives in a `StreamRow` (its own, or its stream's once an `E2EStream` takes it); the row code
+    is `checker_check` and `checker_poll`.
+    """
+
+    data_id = _Slot(ST_DATA_ID)
+    timeout_ns = _Slot(ST_TIMEOUT_NS)
+    max_counter_gap = _Slot(ST_MAX_GAP)
+    last_counter = _Slot(ST_LAST_COUNTER, "opt")
+    last_rx_ns = _Slot(ST_LAST_RX_NS, "opt")
+    status = _Slot(ST_STATUS, "status")
+    last_gap = _Slot(
+        ST_LAST_GAP
+    )  # counter steps from the previous good frame to the last one checked
+
+    def __init__(
+        self,
+        data_id: int,
+        timeout_ns: int,
+        max_counter_gap: int = 1,
+        last_counter: int | None = None,
+        last_rx_ns: int | None = None,
+        status: E2EStatus = E2EStatus.NO_DATA,
+        last_gap: int = 1,
+    ) -> None:
+        self._s, self._at = [0.0] * ST_WINDOW, 0
+        self.data_id, self.timeout_ns, self.max_counter_gap = data_id, timeout_ns, max_counter_gap
+        self.last_counter, self.last_rx_ns, self.status = last_counter, last_rx_ns, status
+        self.last_gap = last_gap
+
+    def __repr__(self) -> str:
+        fields = (
+            "data_id",
+            "timeout_ns",
+            "max_counter_gap",
+            "last_counter",
+            "last_rx_ns",
+            "status",
+            "last_gap",
+        )
+        return f"E2EChecker({', '.join(f'{n}={getattr(self, n)!r}' for n in fields)})"
+
+    def check(self, payload: bytes | bytearray, now_ns: int) -> E2EStatus:
+        """Classify one received frame; updates the stream state and returns the verdict."""
+        return STATUSES[int(checker_check(self._s, self._at, payload, 0, len(payload), now_ns))]
+
+    def poll(self, now_ns: int) -> E2EStatus:
+        """Status of the stream at ``now_ns`` without a new frame (detects timeout)."""
+        return STATUSES[int(checker_poll(self._s, self._at, now_ns))]
+
+
 class E2EStream:
     """One received frame stream: the per-frame `E2EChecker` and the state machine over a window
     of the last ``params.window_checks`` slot checks (module docstring; docs/FAULTS.md).
 
     Feed every received payload to `frame` and call `poll` once per receiver cycle (it counts
     the slots that passed without a frame). `state` / `status` say whether a consumer may act.
+    The state is one `StreamRow` (the stream's own, or its place in a receiver's row: `bind`),
+    stepped by the row code (`stream_check`, `stream_account`, `stream_poll`).
     """
 
-    checker: E2EChecker
-    slot_ns: int
-    params: E2EParams = DEFAULT_E2E
-    state: E2EState = E2EState.NODATA
-    reason: E2EStatus = E2EStatus.NO_DATA  # what made the stream INVALID (the last time)
-    ok: int = 0  # totals since start, by check
-    errors: int = 0
-    lost: int = 0
-    invalid_entries: int = 0  # transitions into INVALID
-    recoveries: int = 0  # INVALID -> VALID
-    ok_run: int = 0
-    bad_run: int = 0
-    _last_bad: E2EStatus = E2EStatus.NO_DATA
-    _window: deque = field(default_factory=deque)
-    _window_ok: int = 0
-    _window_err: int = 0
-    _last_arrival_ns: int | None = None
-    _marked_missing: int = 0  # slots counted MISSING by `poll` since the last arrival
+    state = _Slot(ST_STATE, "state")
+    reason = _Slot(ST_REASON, "status")  # what made the stream INVALID (the last time)
+    ok = _Slot(ST_OK)  # totals since start, by check
+    errors = _Slot(ST_ERRORS)
+    lost = _Slot(ST_LOST)
+    invalid_entries = _Slot(ST_INVALID_ENTRIES)  # transitions into INVALID
+    recoveries = _Slot(ST_RECOVERIES)  # INVALID -> VALID
+    ok_run = _Slot(ST_OK_RUN)
+    bad_run = _Slot(ST_BAD_RUN)
+    slot_ns = _Slot(ST_SLOT_NS)
+
+    def __init__(self, checker: E2EChecker, slot_ns: int, params: E2EParams = DEFAULT_E2E) -> None:
+        self.checker, self.params = checker, params
+        s = [0.0] * stream_size(params)
+        for i in CHECKER_FIELDS:
+            s[i] = float(checker._s[checker._at + i])
+        p = params
+        for at, v in (
+            (ST_SLOT_NS, slot_ns),
+            (ST_WINDOW_CHECKS, p.window_checks),
+            (ST_MIN_OK_INIT, p.min_ok_init),
+            (ST_MAX_ERROR_INIT, p.max_error_init),
+            (ST_MIN_OK_VALID, p.min_ok_valid),
+            (ST_MAX_ERROR_VALID, p.max_error_valid),
+            (ST_MAX_BAD_RUN, p.max_bad_run),
+            (ST_RECOVERY_OK_RUN, p.recovery_ok_run),
+            (ST_ARRIVAL_MARGIN, p.arrival_margin),
+            (ST_STATE, X_NODATA),
+            (ST_REASON, V_NO_DATA),
+            (ST_LAST_BAD, V_NO_DATA),
+            (ST_LAST_ARRIVAL_NS, math.nan),
+            (ST_LAST_VERDICT, V_NO_DATA),
+        ):
+            s[at] = float(v)
+        self._s, self._at = s, 0
+        checker._s, checker._at = s, 0
+
+    def bind(self, row: Any, at: int) -> None:
+        """Move the stream's state (and its checker's) to ``row[at : at + stream_size]`` and
+        keep it there (a receiver's row of all its streams)."""
+        n = stream_size(self.params)
+        row[at : at + n] = self._s[self._at : self._at + n]
+        self._s, self._at = row, at
+        self.checker._s, self.checker._at = row, at
 
     @property
     def status(self) -> E2EStatus:
         """OK while VALID, NO_DATA before the first VALID, else why the stream is INVALID."""
-        if self.state is E2EState.VALID:
+        state = self._s[self._at + ST_STATE]
+        if state == X_VALID:
             return E2EStatus.OK
-        if self.state is E2EState.INVALID:
-            return self.reason
+        if state == X_INVALID:
+            return STATUSES[int(self._s[self._at + ST_REASON])]
         return E2EStatus.NO_DATA
 
     def frame(
@@ -317,89 +650,17 @@ class E2EStream:
     ) -> tuple[E2EStatus, Any]:
         """Check one received payload -> (per-frame verdict, ``decode(payload)`` of a good
         frame or None). A good frame that ``decode`` refuses (ValueError) is an ERROR."""
-        verdict = self.checker.check(payload, now_ns)
-        seen = self.bad_run  # slots since the last good frame already counted (lost or bad)
-        lost = self.checker.last_gap - 1 - seen  # further slots the counter says were lost
-        if verdict is E2EStatus.SKIPPED and seen > 0:
-            # a counter jump after a loss this stream already saw by its missing slots: the
-            # sender went on counting (resynchronise; the state machine wants a good run). The
-            # 4-bit counter may have wrapped: the slots still unaccounted come from the time.
-            verdict = self.checker.status = E2EStatus.OK_SOME_LOST
-            slots = round((now_ns - self._last_arrival_ns) / self.slot_ns)
-            lost = slots - 1 - self._marked_missing
-        self._last_arrival_ns = now_ns
-        self._marked_missing = 0
+        s, at = self._s, self._at
+        verdict, lost = stream_check(s, at, payload, 0, len(payload), now_ns)
         values = None
-        if verdict.valid and decode is not None:
+        if verdict_valid(verdict) and decode is not None:
             try:
                 values = decode(payload)
             except ValueError:
-                verdict = self.checker.status = E2EStatus.BAD_CRC
-        if verdict.valid:
-            for _ in range(max(0, lost)):
-                self._add(Check.MISSING, E2EStatus.TIMEOUT)  # lost, seen by the counter
-            self._add(Check.OK, verdict)
-        elif verdict is E2EStatus.REPEATED:
-            self._add(Check.MISSING, verdict)  # no new data in this slot
-        else:
-            self._add(Check.ERROR, verdict)
-        return verdict, values
+                verdict = s[at + ST_STATUS] = V_BAD_CRC
+        stream_account(s, at, verdict, lost)
+        return STATUSES[int(verdict)], values
 
     def poll(self, now_ns: int) -> E2EState:
         """Count the slots that passed without a frame up to ``now_ns``; returns the state."""
-        if self._last_arrival_ns is None:
-            return self.state
-        elapsed = (now_ns - self._last_arrival_ns) / self.slot_ns - self.params.arrival_margin
-        missing = int(elapsed) if elapsed > 0 else 0
-        while self._marked_missing < missing:
-            self._marked_missing += 1
-            self._add(Check.MISSING, E2EStatus.TIMEOUT)
-        return self.state
-
-    # -- internals
-    def _add(self, check: Check, verdict: E2EStatus) -> None:
-        p, win = self.params, self._window
-        win.append(check)
-        if len(win) > p.window_checks:
-            old = win.popleft()
-            self._window_ok -= old is Check.OK
-            self._window_err -= old is Check.ERROR
-        if check is Check.OK:
-            self.ok += 1
-            self._window_ok += 1
-            self.ok_run += 1
-            self.bad_run = 0
-        else:
-            self.errors += check is Check.ERROR
-            self.lost += check is Check.MISSING
-            self._window_err += check is Check.ERROR
-            self.ok_run = 0
-            self.bad_run += 1
-            self._last_bad = verdict
-        self._transition()
-
-    def _transition(self) -> None:
-        p, s = self.params, self.state
-        ok, err, full = self._window_ok, self._window_err, len(self._window) >= p.window_checks
-        if s in (E2EState.NODATA, E2EState.INIT):
-            if ok >= p.min_ok_init and err <= p.max_error_init and self.bad_run == 0:
-                self.state = E2EState.VALID
-            elif err > p.max_error_init or self.bad_run > p.max_bad_run:
-                self._invalid()
-            else:
-                self.state = E2EState.INIT
-        elif s is E2EState.VALID:
-            if (
-                self.bad_run > p.max_bad_run
-                or err > p.max_error_valid
-                or (full and ok < p.min_ok_valid)
-            ):
-                self._invalid()
-        elif self.ok_run >= p.recovery_ok_run and err <= p.max_error_valid:
-            self.state = E2EState.VALID
-            self.recoveries += 1
-
-    def _invalid(self) -> None:
-        self.state = E2EState.INVALID
-        self.reason = self._last_bad
-        self.invalid_entries += 1
+        return STATES[int(stream_poll(self._s, self._at, now_ns))]
