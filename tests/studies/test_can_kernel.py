@@ -238,10 +238,8 @@ def test_receivers_agree_over_drawn_traffic(params, monkeypatch) -> None:
     t_ns, states = 0, set()
     for k in range(3000):
         t_ns += CYCLE_NS * (1 if rng.random() < 0.97 else rng.randrange(2, 12))
-        if k % 400 < 30:  # an outage of every sender
-            bufs = []
-        else:
-            bufs = [drawn_cycle(rng, s, counters) for s in SENDERS]
+        outage = k % 400 < 30  # of every sender
+        bufs = [] if outage else [drawn_cycle(rng, s, counters) for s in SENDERS]
         for node in NODES:
             for buf in bufs:
                 fast[node].receive(buf, t_ns)
