@@ -227,7 +227,9 @@ class CanMatrix:
         ``values`` holds every signal but CRC and AliveCounter, in physical units. Out-of-range,
         NaN or infinite values raise `CanEncodeError` naming frame, signal, value and bound; the
         value is quantised by the DBC scaling (what a real receiver would see). The bytes are
-        those of `encode_reference` (cantools), packed by the frame's precompiled codec.
+        those of `encode_reference` (cantools), packed by the row code of the frame's table
+        (`can_codec.encode_frame`; compiled when kernels run compiled); a value it refuses
+        goes through `encode_reference`, which raises the error naming it.
         """
         self.frame(name)
         fill = self.fill[name]

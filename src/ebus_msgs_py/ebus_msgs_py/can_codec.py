@@ -1,22 +1,23 @@
-"""Frame codecs precompiled from the DBC: straight-line integer bit operations per frame.
+"""Frame codecs compiled from the DBC: a flat table of every frame and signal, and the row code
+that encodes and decodes a frame by it (integer bit operations, a kernel's subset of Python).
 
 cantools stays the reference (``CanMatrix.encode_reference`` / ``decode_reference``, and what
 the tests compare against over every frame and signal); this module only removes its
-per-call overhead (bitstruct formats, dict building, conversion objects) on the hot path. It
-is generated, at load time, from whatever the cantools database holds: each signal's start
-bit, length, signedness and its cantools conversion (scale and offset, in the very types
-cantools keeps), so a signal added to the DBC is picked up without code. Each frame gets a
-``pack`` and an ``unpack`` function written out as Python source (``FrameCodec.source``) and
-compiled once.
+per-call overhead (bitstruct formats, dict building, conversion objects) on the hot path. The
+table (`table`) is built at load time from whatever the cantools database holds: each signal's
+start bit, length, signedness, its cantools conversion (scale and offset) and its DBC range, so
+a signal added to the DBC is picked up without code. `encode_frame` and `decode_frame` are row
+code (``ebus_msgs_py.kernels``): the CAN layer's kernel (``ebus_msgs_py.can_kernel``) runs them
+compiled, `CanMatrix` and the interpreted path on lists, with the same results bit for bit.
 
-Exactness: the generated lines repeat cantools' own conversion formulas term by term
-(``LinearConversion``: ``round((v - offset) / scale)`` and ``raw * scale + offset``;
-``LinearIntegerConversion``'s divmod path; ``IdentityConversion``'s ``round``), so the bytes
-and the decoded values are identical (value tables: numbers in, numbers out, as
+Exactness: the row code computes cantools' own conversion formulas (``LinearConversion``:
+``round((v - offset) / scale)`` and ``raw * scale + offset``; for a float value,
+``LinearIntegerConversion``'s divmod path and ``IdentityConversion``'s ``round`` give the same),
+so the bytes and the decoded values are identical (value tables: numbers in, numbers out, as
 ``decode_choices=False``). A frame the bit operations do not cover (a big-endian, float or
-multiplexed signal) has no compiled codec: `compile_frame` returns None and the caller uses
-cantools. A raw value that does not fit its bits is not packed here either: the caller hands
-the frame to cantools, which raises its own error (same message as before).
+multiplexed signal) has no codec: `compile_frame` returns None and the caller uses cantools. A
+raw value that does not fit its bits is not packed here either: the caller hands the frame to
+cantools, which raises its own error (same message as before).
 """
 
 from __future__ import annotations

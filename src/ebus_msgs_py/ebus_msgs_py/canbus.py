@@ -9,6 +9,11 @@ delay) that act on the wire like a faulty harness would. `CanReceiver` unpacks c
 every frame through its stream's E2E state machine (`ebus_msgs_py.e2e.E2EStream`: isolated
 losses bridged and counted, sustained loss INVALID, recovery after a run of good frames) and
 keeps the latest good values with the stream's status.
+
+The per-frame work of both runs in the CAN layer's kernel (`ebus_msgs_py.can_kernel`: compiled,
+or interpreted on lists, bit for bit the same): a transmitter's cycle is one call (its values
+put into a value row), a receiver's message and poll one call each over one row holding every
+stream's state (each `E2EStream` a view of its part). The wire faults' random draws stay here.
 """
 
 from __future__ import annotations

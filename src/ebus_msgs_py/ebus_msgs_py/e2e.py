@@ -17,6 +17,11 @@ is tolerated and counted while a sustained loss makes the stream unusable:
   with the thresholds of `E2EParams`. A consumer acts on the last good values only while the
   stream is VALID; in VALID a slot that was lost or corrupt is bridged by the last good values
   (at most ``max_bad_run`` slots old). docs/FAULTS.md has the state diagram and the parameters.
+
+Both are row code (``ebus_msgs_py.kernels``): a stream's whole state is one flat row
+(`StreamRow`, its window after it), stepped by `checker_check`, `stream_check`,
+`stream_account` and `stream_poll`, which the CAN layer's kernel (``ebus_msgs_py.can_kernel``)
+runs compiled; the classes are views of their rows that run the same functions interpreted.
 """
 
 from __future__ import annotations
