@@ -19,6 +19,7 @@ by its window). Bytes are uint8 arrays (compiled) or bytes / bytearray (interpre
 from __future__ import annotations
 
 import sys
+import time
 import types
 from dataclasses import dataclass
 from typing import Any
@@ -179,7 +180,9 @@ KERNEL = kernels.Kernel(
     can_step,
     (e2e, can_codec, sys.modules[__name__]),
     "the CAN layer",
-    compile_s=10.0,
+    # measured on the 2-core machine (loaded): compiling 9-15 s; loading from the cache 0.02 s
+    # after another kernel, 0.9 s as a process's first (numba's import included)
+    compile_s=12.0,
     hashed=(rows, _DBC),
 )
 
@@ -199,6 +202,14 @@ def call(*args: Any) -> int:
     out, entry = KERNEL.first_call(args)
     _entry.append(entry)
     return out
+
+
+def warm() -> float:
+    """Compile the kernel, or load it from numba's cache, now (scripts/test.sh runs this before
+    the suite's workers start); returns the seconds it took."""
+    t0 = time.perf_counter()
+    call(OP_POLL, EMPTY_ROW, EMPTY_ROW, EMPTY_ROW, EMPTY_ROW, EMPTY_IN, EMPTY_OUT, 0, 0)
+    return time.perf_counter() - t0
 
 
 def compiled() -> bool:
