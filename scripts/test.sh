@@ -36,18 +36,21 @@ if ! command -v chromium >/dev/null; then
 fi
 
 # The compiled kernels (the plant's cycle, ebus_plant.compiled; the steps of the BCU, the MCU and
-# the VCU): compiled once here (the BCU's about a minute in a fresh checkout, the others seconds;
-# then loaded from numba's cache) rather than by each worker.
+# the VCU; the CAN layer, ebus_msgs_py.can_kernel): compiled once here (the BCU's about a minute
+# in a fresh checkout, the others seconds; then loaded from numba's cache) rather than by each
+# worker.
 .venv/bin/python -c "
 from ebus_bcu import bcu
 from ebus_mcu import mcu
 from ebus_plant import compiled
 from ebus_vcu import vcu
+from ebus_msgs_py import can_kernel
 if compiled.available():  # one interpreter for all (each start imports numba: about a second)
     print(f'test: the compiled plant cycle ready in {compiled.warm():.1f} s')
     print(f'test: the compiled BCU step ready in {bcu.warm():.1f} s')
     print(f'test: the compiled MCU step ready in {mcu.warm():.1f} s')
     print(f'test: the compiled VCU step ready in {vcu.warm():.1f} s')
+    print(f'test: the compiled CAN layer ready in {can_kernel.warm():.1f} s')
 "
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
