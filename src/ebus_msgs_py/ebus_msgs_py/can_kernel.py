@@ -80,6 +80,11 @@ def put_header(out: Any, o: int, frame_id: int, length: int) -> None:
         out[o + i] = 0
 
 
+def next_counter(c: float) -> float:
+    """The alive counter after ``c`` (mod 16)."""
+    return float((int(c) + 1) % COUNTER_MODULO)
+
+
 def transmit(tab: Any, tx: Any, counters: Any, vals: Any, n: int, out: Any) -> int:
     """Bus cycle ``n`` of a sender into ``out`` (SocketCAN frames, one per due frame in DBC
     order, from the values in ``vals``, E2E protected with the alive counters); returns how
@@ -100,7 +105,7 @@ def transmit(tab: Any, tx: Any, counters: Any, vals: Any, n: int, out: Any) -> i
         k += 1
     for j in range(len(tx)):
         if frame_due(tab, int(tx[j]), n):
-            counters[j] = float((int(counters[j]) + 1) % COUNTER_MODULO)
+            counters[j] = next_counter(counters[j])
     return k
 
 

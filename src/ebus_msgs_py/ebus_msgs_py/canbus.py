@@ -38,7 +38,7 @@ from ebus_msgs_py.can import (
     unpack_can_frames,
 )
 from ebus_msgs_py.can_codec import frame_due
-from ebus_msgs_py.can_kernel import CAN_DATA_AT, poll, receive, transmit
+from ebus_msgs_py.can_kernel import CAN_DATA_AT, next_counter, poll, receive, transmit
 from ebus_msgs_py.constants import CYCLE_S
 from ebus_msgs_py.e2e import (
     DEFAULT_E2E,
@@ -195,7 +195,7 @@ class CanTransmitter:
             if due(spec, cycle)
         ]
         for j, _, _ in encoded:
-            counters[j] = float((int(counters[j]) + 1) % 16)
+            counters[j] = next_counter(counters[j])
         return [(spec, data) for _, spec, data in encoded]
 
     def _send(self, cycle: int, encoded: list[tuple[FrameSpec, bytes]]) -> bytes:
