@@ -22,6 +22,7 @@ import sys
 import time
 import types
 from dataclasses import dataclass
+from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -179,7 +180,7 @@ def can_step(
 #: the DBC, hashed into the kernel's cache key with the sources (the table is an argument, not
 #: frozen, but a DBC change recompiles all the same: one rule for every kernel of the project)
 _DBC = types.ModuleType("ebus_msgs_py.ebus_dbc")
-_DBC.__file__ = str(can_codec.__file__).replace("can_codec.py", "ebus.dbc")
+_DBC.__file__ = str(resources.files("ebus_msgs_py").joinpath("ebus.dbc"))  # can.dbc_path()
 
 KERNEL = kernels.Kernel(
     can_step,
