@@ -87,8 +87,9 @@ def test_realtime_run_with_every_core_busy_stops_like_lockstep(lockstep, tmp_pat
     # the load bit: with every core busy the rig cannot keep real time, and says so
     assert rig["deadline_misses"] > 0
     assert o.real_time_factor < 1.0
-    # ... and held its steps for the late answers instead of using stale commands
-    assert rig["answer_waits.bcu"] > 0
+    # ... and used no stale commands: a late answer holds the step (since the ECUs' steps are
+    # compiled a loaded run may see none late; the hold itself is tested on its own:
+    # tests/node/test_plant_node.py, test_realtime_plant_holds_its_step_for_late_answers)
     assert rig["answer_misses.bcu"] + rig["answer_misses.mcu"] <= 0.02 * o.sim_s / 0.01
 
     # the summary says so, with the recorded numbers
