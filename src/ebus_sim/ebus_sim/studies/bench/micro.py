@@ -20,6 +20,7 @@ def codec_us_per_frame(n: int = 2000) -> float:
             k: (s.minimum + s.maximum) / 2 for k, s in spec.signals.items() if k not in E2E_SIGNALS
         }
         chk = can.checker(name)
+        can.decode(spec.frame_id, can.encode(name, values, 0))  # the CAN kernel loaded first
         t0 = time.perf_counter()
         for i in range(n):
             ((fid, data),) = unpack_can_frames(
