@@ -268,7 +268,7 @@ KERNEL = kernels.Kernel(
         sys.modules[__name__],
     ),
     "the BCU's step",
-    compile_s=60.0,  # measured: docs/SPEED.md
+    compile_s=40.0,  # 39-40 s measured on the 2-core machine (docs/SPEED.md)
     # the modules whose constants the compiled code freezes (offsets, codes, valve states)
     hashed=(records, rows, _msgs_rows, strategy_names, constants, _params_module),
 )
