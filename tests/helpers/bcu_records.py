@@ -4,6 +4,7 @@ tests/unit/test_bcu_unseen_wheel.py), and one sensor's plausibility check on its
 
 from __future__ import annotations
 
+from ebus_bcu import rows
 from ebus_bcu.laws import estimation as est
 from ebus_bcu.records import ControlMemory, Estimate, SensorHealth, Supervision
 
@@ -44,7 +45,7 @@ def check_sensor(h: SensorHealth, *args, **kwargs) -> SensorHealth:
     """`ebus_bcu.laws.estimation.check_sensor` on a `SensorHealth` record (it updates a flat
     row): the record after one cycle; ``args`` and ``kwargs`` as the law takes them after
     ``out``."""
-    row = est.health_row(h)
+    row = rows.to_row(h)
     out = [0.0] * len(row)
     est.check_sensor(row, 0, out, *args, **kwargs)
-    return est.health_record(out)
+    return rows.from_row(SensorHealth, out)

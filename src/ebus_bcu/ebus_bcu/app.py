@@ -15,7 +15,7 @@ from typing import Any
 from ebus_bcu import bcu, rows
 from ebus_bcu.bcu import frame_signals_row, initial_state
 from ebus_bcu.params import BcuParams
-from ebus_bcu.records import N_WHEELS, BcuInputs, BcuOutputs, BcuState
+from ebus_bcu.records import N_WHEELS, BcuOutputs, BcuState
 from ebus_bcu.rows import (
     INPUT_SIZE,
     O_ABS_ACTIVE,
@@ -138,14 +138,6 @@ def put_inputs(u: Any, t_s: float, io: BcuIoInputs, rx: Any) -> None:
     u[U_AVAIL_DRIVE] = float(mcu.get("AvailDriveTorque", 0.0))
     u[U_FAULT_FLAGS] = float(int(mcu.get("FaultFlags", 0)))
     u[U_MCU_VALID] = 1.0 if mcu_ok else 0.0
-
-
-def bcu_inputs(t_s: float, io: BcuIoInputs, rx: Any) -> BcuInputs:
-    """The control law's inputs from the I/O values and the E2E-checked frames, as a record
-    (`put_inputs`)."""
-    u = [0.0] * INPUT_SIZE
-    put_inputs(u, t_s, io, rx)
-    return rows.from_row(BcuInputs, u)
 
 
 class BcuApp:

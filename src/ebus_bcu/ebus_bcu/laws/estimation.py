@@ -18,9 +18,9 @@ fields at the offsets ``H_*`` of a flat sequence.
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 from typing import TYPE_CHECKING
 
+from ebus_bcu import rows
 from ebus_bcu.records import SensorHealth
 
 if TYPE_CHECKING:
@@ -32,38 +32,18 @@ LEFT = (True, False, True, False)
 FRONT = (True, True, False, False)
 AXLE_PARTNER = (1, 0, 3, 2)
 
-#: A sensor's health as a flat row: `SensorHealth`'s fields in their order (booleans and counts
-#: as floats), read and written through these offsets.
-HEALTH_FIELDS = tuple(f.name for f in fields(SensorHealth))
-HEALTH_SIZE = len(HEALTH_FIELDS)
-H_EXCLUDED = HEALTH_FIELDS.index("excluded")
-H_EXCLUDED_S = HEALTH_FIELDS.index("excluded_s")
-H_OVERSPEED = HEALTH_FIELDS.index("overspeed_cycles")
-H_FROZEN = HEALTH_FIELDS.index("frozen_cycles")
-H_FROZEN_REF = HEALTH_FIELDS.index("frozen_ref_mps")
-H_ZERO_S = HEALTH_FIELDS.index("zero_s")
-H_SINCE_DEEP = HEALTH_FIELDS.index("since_deep_s")
-
-
-def health_row(h: SensorHealth) -> list[float]:
-    """``h`` as a flat row (`HEALTH_FIELDS`)."""
-    return [float(getattr(h, name)) for name in HEALTH_FIELDS]
-
-
-def health_record(row: Sequence[float], at: int = 0) -> SensorHealth:
-    """The `SensorHealth` of the row at offset ``at`` of ``row`` (its fields' own types)."""
-    return SensorHealth(
-        excluded=row[at + H_EXCLUDED] != 0.0,
-        excluded_s=row[at + H_EXCLUDED_S],
-        overspeed_cycles=int(row[at + H_OVERSPEED]),
-        frozen_cycles=int(row[at + H_FROZEN]),
-        frozen_ref_mps=row[at + H_FROZEN_REF],
-        zero_s=row[at + H_ZERO_S],
-        since_deep_s=row[at + H_SINCE_DEEP],
-    )
-
-
-HEALTH_DEFAULT = tuple(health_row(SensorHealth()))  # a fresh sensor's row
+#: A sensor's health as a flat row: `SensorHealth`'s row (ebus_bcu.rows: its fields in their
+#: order, booleans and counts as floats), read and written through these offsets.
+_HEALTH = rows.layout(SensorHealth)
+HEALTH_SIZE = _HEALTH.size
+H_EXCLUDED = _HEALTH.at("excluded")
+H_EXCLUDED_S = _HEALTH.at("excluded_s")
+H_OVERSPEED = _HEALTH.at("overspeed_cycles")
+H_FROZEN = _HEALTH.at("frozen_cycles")
+H_FROZEN_REF = _HEALTH.at("frozen_ref_mps")
+H_ZERO_S = _HEALTH.at("zero_s")
+H_SINCE_DEEP = _HEALTH.at("since_deep_s")
+HEALTH_DEFAULT = tuple(rows.to_row(SensorHealth()))  # a fresh sensor's row
 
 
 def largest(values: Sequence[float]) -> float:
@@ -290,7 +270,7 @@ def check_sensor(
     on_motor_axle: bool = False,
 ) -> None:
     """Update one sensor's plausibility: its health at offset ``at`` of ``h`` (a flat row,
-    `HEALTH_FIELDS`) to the same offset of ``out``; exclusion is latched (until the BCU
+    `H_*`) to the same offset of ``out``; exclusion is latched (until the BCU
     restarts).
 
     Implausible: (a) faster than the reference by more than ``sensor_overspeed_margin_mps`` + 10 %
